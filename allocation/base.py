@@ -1,0 +1,194 @@
+"""The ``Allocator`` interface, and the registry behind ``make_allocator``.
+
+Every allocator answers the same ``solve(problem) -> Allocation`` call (as CASPR's
+inverse-dynamics solvers answer ``resolve``), keeps its warm start and solver workspace
+between calls (the paper starts each sample from the previous solution) and forgets them on
+``reset()``. ``solve`` is a template: it times the whole call, applies the problem's exact
+infeasibility test, calls the subclass's ``_solve``, and guarantees finite forces.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .errors import AllocationError
+from .problem import AllocationProblem
+from .result import Allocation, AllocationStatus
+
+REGISTRY: dict[str, str] = {
+    "sqp": "allocation.sqp:SQPAllocator",
+    "socp": "allocation.socp:SOCPAllocator",
+    "qp": "allocation.qp:QPAllocator",
+    "pinv": "allocation.pinv:PinvAllocator",
+}
+"""Allocator name -> ``module:Class``; imported on first use (cvxpy is slow to import)."""
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a subclass's ``_solve`` hands back to ``Allocator.solve``.
+
+    ``forces`` ``(n, 3)`` or ``None`` when the solver produced nothing usable.
+    """
+
+    forces: np.ndarray | None
+    status: AllocationStatus
+    iterations: int = 0
+    message: str = ""
+    cost: float = float("nan")
+
+
+class Allocator(ABC):
+    """Base class of every allocator. Subclasses implement ``_solve`` (and ``_reset``).
+
+    Class attributes: ``name`` (registry name) and ``constraint_set``: which constraints the
+    returned forces satisfy when ``found`` ("original" (12)-(13), "inscribed" cone,
+    "linearized", "polyhedral" cone, or "equality" (10) only), besides (10), bounds and the
+    active mask.
+    """
+
+    name: ClassVar[str] = "allocator"
+    constraint_set: ClassVar[str] = "original"
+
+    def __init__(self) -> None:
+        self._previous: np.ndarray | None = None
+
+    # -- the interface ---------------------------------------------------------------------
+    def solve(self, problem: AllocationProblem) -> Allocation:
+        """Allocate rope forces for ``problem``; never raises for an infeasible wrench."""
+        start = time.perf_counter()
+        if not isinstance(problem, AllocationProblem):
+            raise AllocationError("problem", type(problem).__name__,
+                                  "must be an AllocationProblem")
+        if self._previous is not None and self._previous.shape != (problem.n, 3):
+            self.reset()
+        reason = problem.infeasibility_certificate()
+        if reason is not None:
+            outcome = Outcome(None, AllocationStatus.INFEASIBLE, 0, reason)
+        else:
+            try:
+                outcome = self._solve(problem)
+            except AllocationError:
+                raise
+            except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
+                # a solver's own exception never leaks through the abstraction
+                outcome = Outcome(None, AllocationStatus.FAILED, 0,
+                                  f"{type(exc).__name__}: {exc}")
+        forces = outcome.forces
+        status = outcome.status
+        message = outcome.message
+        if forces is not None and not np.all(np.isfinite(forces)):
+            forces, status = None, AllocationStatus.FAILED
+            message = (message + "; " if message else "") + "solver returned non-finite forces"
+        if forces is None:
+            forces = self.fallback(problem)
+        else:
+            forces = np.where(problem.mask[:, None], forces, 0.0)
+            if status.found:
+                self._previous = forces.copy()
+        forces.setflags(write=False)
+        objective = problem.objective(forces)
+        return Allocation(
+            forces=forces,
+            status=status,
+            objective=objective,
+            cost=outcome.cost,
+            solve_time=time.perf_counter() - start,
+            iterations=int(outcome.iterations),
+            message=message,
+            allocator=self.label,
+            problem=problem,
+        )
+
+    def reset(self) -> None:
+        """Forget the warm start and any solver workspace that depends on the problem size."""
+        self._previous = None
+        self._reset()
+
+    def fallback(self, problem: AllocationProblem) -> np.ndarray:
+        """Finite forces to fly on when no solution was found: the last good solution with
+        out-of-service ropes zeroed, or zeros ``(n, 3)``."""
+        if self._previous is None:
+            return np.zeros((problem.n, 3))
+        return np.where(problem.mask[:, None], self._previous, 0.0)
+
+    @property
+    def previous(self) -> np.ndarray | None:
+        """The last solution found ``(n, 3)`` (the warm start), or ``None``."""
+        return self._previous
+
+    @property
+    def label(self) -> str:
+        """``name`` plus the options that tell variants apart, e.g. ``qp:backend=daqp``."""
+        opts = self.options()
+        return self.name + (":" + ",".join(f"{k}={v}" for k, v in opts.items()) if opts else "")
+
+    def options(self) -> dict[str, Any]:
+        """The options that define this allocator (for labels, manifests and run ids)."""
+        return {}
+
+    # -- for subclasses --------------------------------------------------------------------
+    @abstractmethod
+    def _solve(self, problem: AllocationProblem) -> Outcome:
+        """Solve ``problem``; read the solver's status code into an ``Outcome``."""
+
+    def _reset(self) -> None:  # noqa: B027 - optional hook
+        """Drop solver workspaces (override when the allocator keeps one)."""
+
+
+def available_allocators() -> list[str]:
+    """Names accepted by ``make_allocator``."""
+    return sorted(REGISTRY)
+
+
+def make_allocator(name: str, **options: Any) -> Allocator:
+    """An allocator by registry name with its options, e.g. ``make_allocator("qp",
+    backend="daqp")``. A name may carry options after a colon, as in ``"qp:backend=daqp"``
+    (see ``parse_spec``)."""
+    if ":" in name:
+        name, parsed = parse_spec(name)
+        options = {**parsed, **options}
+    if name not in REGISTRY:
+        raise AllocationError("allocator", name,
+                              f"unknown allocator; available: {', '.join(available_allocators())}")
+    module_name, class_name = REGISTRY[name].split(":")
+    cls = getattr(importlib.import_module(module_name), class_name)
+    try:
+        return cls(**options)
+    except TypeError as exc:
+        raise AllocationError(f"{name} options", options, str(exc)) from exc
+
+
+def parse_spec(spec: str) -> tuple[str, dict[str, Any]]:
+    """``"socp:cone=linearized,backend=cvxpy"`` -> ``("socp", {"cone": ..., ...})``.
+
+    Values are read as int, float or bool (``true``/``false``) when they look like one.
+    """
+    name, _, rest = spec.partition(":")
+    options: dict[str, Any] = {}
+    for item in filter(None, (part.strip() for part in rest.split(","))):
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise AllocationError("allocator", spec, f"option {item!r} is not key=value")
+        options[key.strip()] = _literal(value.strip())
+    return name.strip(), options
+
+
+def _literal(text: str) -> Any:
+    lowered = text.lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    if lowered in ("none", "null"):
+        return None
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text

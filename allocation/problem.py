@@ -1,0 +1,310 @@
+"""The rope-force allocation problem of the paper's Section 4, (10)-(15) (NOTES section 3).
+
+Find rope forces ``F_i`` (``(n, 3)``, world frame, the force each rope applies to the LOAD)
+such that
+
+    sum_i F_i = f,   sum_i (R p_i) x F_i = tau                       (10), world frame
+    <a_i, F_i>^2 <= |F_i|^2 (|a_i|^2 - r^2),  a_i = R p_i - r_o e3   (11)-(12)
+    F_i . e3 >= 0                                                    (13)
+    |F_i| <= max_force_i (optional),  F_i = 0 for inactive ropes
+    minimising sum_i |F_i|                                           (14)-(15)
+
+(12) says the line through the tie point along ``F_i`` misses the sphere of radius ``r``
+centred ``r_o`` above the load's centre of mass (world vertical). The problem is data: it
+validates itself on construction, precomputes what every allocator needs, and measures any
+candidate's objective and violations. Allocators (``allocation.base``) solve it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .errors import AllocationError
+
+E3 = np.array([0.0, 0.0, 1.0])
+SLACK_FORCE = 1e-9
+"""Newtons under which a rope counts as slack where a direction is needed."""
+
+
+@dataclass(frozen=True)
+class Violations:
+    """How far a set of forces is from satisfying the ORIGINAL problem; all ``>= 0``.
+
+    - ``equality``: max abs residual of (10) over its six rows (N for force, N m for torque);
+    - ``sphere``: max over ropes of the perpendicular miss of (12), in NEWTONS:
+      ``max(0, (r / |a_i|) |F_i| - |a_i/|a_i| x F_i|)``. It is zero exactly when (12) holds
+      and scales with the force, so a slack rope never counts as a violation;
+    - ``upward``: max over ropes of ``max(0, -F_iz)`` (13), N;
+    - ``bound``: max over ropes of ``max(0, |F_i| - max_force_i)``, N;
+    - ``inactive``: max force magnitude on a rope out of service, N.
+    """
+
+    equality: float
+    sphere: float
+    upward: float
+    bound: float
+    inactive: float
+
+    @property
+    def inequality(self) -> float:
+        """Largest violation of (12), (13), the bound and the inactive mask."""
+        return max(self.sphere, self.upward, self.bound, self.inactive)
+
+    def within(self, equality_tol: float, inequality_tol: float) -> bool:
+        return self.equality <= equality_tol and self.inequality <= inequality_tol
+
+    def as_dict(self) -> dict[str, float]:
+        return {
+            "equality": self.equality,
+            "sphere": self.sphere,
+            "upward": self.upward,
+            "bound": self.bound,
+            "inactive": self.inactive,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class AllocationProblem:
+    """One sample's allocation problem; validated on construction (``AllocationError``).
+
+    Parameters
+    ----------
+    tie_points : (n, 3)
+        Tie points ``p_i`` in BODY coordinates, relative to the load's centre of mass.
+    rotation : (3, 3)
+        Body-to-world rotation ``R(eta)`` of the load (NOTES section 1).
+    force, torque : (3,)
+        World-frame wrench about the load's centre of mass that the ropes must produce.
+    sphere_height : float
+        ``r_o`` of (11)-(12): height of the sphere centre above the centre of mass.
+    sphere_radius : float
+        ``r > 0`` of (11)-(12). Every tie point must lie outside the sphere.
+    max_force : None, float or (n,)
+        Optional bound on each ``|F_i|`` (N, > 0); ``None`` means unbounded.
+    active : None or (n,) bool
+        Ropes still in service; inactive ropes must carry exactly zero force.
+    """
+
+    tie_points: np.ndarray
+    rotation: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
+    sphere_height: float
+    sphere_radius: float
+    max_force: float | np.ndarray | None = None
+    active: np.ndarray | None = None
+    # derived on construction
+    arms: np.ndarray = field(init=False, repr=False)
+    """``R p_i`` ``(n, 3)``: world-frame lever arms of the tie points."""
+    axes: np.ndarray = field(init=False, repr=False)
+    """``a_i = R p_i - r_o e3`` ``(n, 3)``: from the sphere centre to each tie point."""
+    axis_norms: np.ndarray = field(init=False, repr=False)
+    """``|a_i|`` ``(n,)``."""
+    cone_slack: np.ndarray = field(init=False, repr=False)
+    """``c_i = |a_i|^2 - r^2 > 0`` ``(n,)`` of (12)."""
+    bounds: np.ndarray = field(init=False, repr=False)
+    """Per-rope bound on ``|F_i|`` ``(n,)``; ``inf`` where unbounded."""
+    mask: np.ndarray = field(init=False, repr=False)
+    """Ropes in service ``(n,)`` bool."""
+    wrench: np.ndarray = field(init=False, repr=False)
+    """``(f, tau)`` ``(6,)``."""
+
+    def __post_init__(self) -> None:
+        pts = _array("tie_points", self.tie_points, 2)
+        if pts.shape[1] != 3 or pts.shape[0] < 1:
+            raise AllocationError("tie_points", self.tie_points, f"has shape {pts.shape}, "
+                                  "expected (n, 3) with n >= 1")
+        n = pts.shape[0]
+        rot = _array("rotation", self.rotation, 2)
+        if rot.shape != (3, 3):
+            raise AllocationError("rotation", self.rotation, f"has shape {rot.shape}, "
+                                  "expected (3, 3)")
+        if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) <= 0:
+            raise AllocationError("rotation", self.rotation, "is not a proper rotation matrix "
+                                  "(R^T R = I, det R = +1)")
+        force = _array("force", self.force, 1)
+        torque = _array("torque", self.torque, 1)
+        for name, vec in (("force", force), ("torque", torque)):
+            if vec.shape != (3,):
+                raise AllocationError(name, vec, f"has shape {vec.shape}, expected (3,)")
+        r_o = _scalar("sphere_height", self.sphere_height)
+        radius = _scalar("sphere_radius", self.sphere_radius)
+        if radius <= 0:
+            raise AllocationError("sphere_radius", self.sphere_radius, "must be > 0")
+        bounds = _bounds(self.max_force, n)
+        mask = _mask(self.active, n)
+
+        arms = pts @ rot.T
+        axes = arms - r_o * E3
+        norms2 = np.einsum("ij,ij->i", axes, axes)
+        slack = norms2 - radius**2
+        if np.any(slack <= 0):
+            bad = int(np.argmax(slack <= 0))
+            raise AllocationError(
+                f"tie_points[{bad}]", pts[bad],
+                f"lies inside the constraint sphere (|R p - r_o e3| = {np.sqrt(norms2[bad]):.4g}"
+                f" <= r = {radius:.4g}): (12) is ill-posed (NOTES section 3)",
+            )
+        for name, value in (("tie_points", pts), ("rotation", rot), ("force", force),
+                            ("torque", torque), ("arms", arms), ("axes", axes),
+                            ("axis_norms", np.sqrt(norms2)), ("cone_slack", slack),
+                            ("bounds", bounds), ("mask", mask),
+                            ("wrench", np.concatenate([force, torque]))):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "sphere_height", r_o)
+        object.__setattr__(self, "sphere_radius", radius)
+
+    # -- sizes and matrices ----------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of ropes."""
+        return self.tie_points.shape[0]
+
+    @property
+    def bounded(self) -> bool:
+        """Whether any active rope has a finite bound on ``|F_i|``."""
+        return bool(np.any(np.isfinite(self.bounds[self.mask])))
+
+    @cached_property
+    def equality_matrix(self) -> np.ndarray:
+        """``A`` ``(6, 3n)`` of (10): ``A @ forces.ravel() == wrench``."""
+        mat = np.zeros((6, 3 * self.n))
+        for i, (x, y, z) in enumerate(self.arms):
+            mat[0:3, 3 * i:3 * i + 3] = np.eye(3)
+            mat[3:6, 3 * i:3 * i + 3] = [[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]
+        mat.setflags(write=False)
+        return mat
+
+    # -- measuring candidates --------------------------------------------------------------
+    def objective(self, forces: np.ndarray) -> float:
+        """``sum_i |F_i|`` (14), N."""
+        forces = self._forces(forces)
+        return float(np.sqrt(np.einsum("ij,ij->i", forces, forces)).sum())
+
+    def residual(self, forces: np.ndarray) -> np.ndarray:
+        """``(sum F_i - f, sum (R p_i) x F_i - tau)`` ``(6,)`` of (10)."""
+        forces = self._forces(forces)
+        return np.concatenate([forces.sum(axis=0) - self.force,
+                               np.cross(self.arms, forces).sum(axis=0) - self.torque])
+
+    def sphere_miss(self, forces: np.ndarray) -> np.ndarray:
+        """Per-rope perpendicular miss of (12), N ``(n,)``: ``(r/|a|)|F| - |a/|a| x F|``.
+
+        Negative means satisfied with room to spare; see ``Violations.sphere``.
+        """
+        forces = self._forces(forces)
+        unit = self.axes / self.axis_norms[:, None]
+        mags = np.sqrt(np.einsum("ij,ij->i", forces, forces))
+        perp = np.linalg.norm(np.cross(unit, forces), axis=1)
+        return self.sphere_radius / self.axis_norms * mags - perp
+
+    def line_clearance(self, forces: np.ndarray) -> np.ndarray:
+        """Per-rope distance (m) from the sphere to the line along ``F_i``, minus ``r``.
+
+        ``(n,)``; NaN for slack ropes (no line). Positive means (12) holds.
+        """
+        forces = self._forces(forces)
+        mags = np.sqrt(np.einsum("ij,ij->i", forces, forces))
+        out = np.full(self.n, np.nan)
+        taut = mags > SLACK_FORCE
+        dist = np.linalg.norm(np.cross(self.axes[taut], forces[taut]), axis=1) / mags[taut]
+        out[taut] = dist - self.sphere_radius
+        return out
+
+    def violations(self, forces: np.ndarray) -> Violations:
+        """How far ``forces`` ``(n, 3)`` are from the ORIGINAL constraints (10)-(13)."""
+        forces = self._forces(forces)
+        mags = np.sqrt(np.einsum("ij,ij->i", forces, forces))
+        active, inactive = self.mask, ~self.mask
+        return Violations(
+            equality=float(np.abs(self.residual(forces)).max()),
+            sphere=_max0(self.sphere_miss(forces)[active]),
+            upward=_max0(-forces[active, 2]),
+            bound=_max0((mags - self.bounds)[active]),
+            inactive=_max0(mags[inactive]),
+        )
+
+    def infeasibility_certificate(self, tol: float = 1e-9) -> str | None:
+        """A cheap EXACT test: a reason why no forces can satisfy (10)-(13), or ``None``.
+
+        ``None`` does not prove feasibility (the set is non-convex); a string proves
+        infeasibility: no rope in service while a wrench is asked; a net downward force
+        (ropes only pull upward, (13)); a force larger than all bounds together.
+        """
+        scale = tol * max(1.0, float(np.abs(self.wrench).max()))
+        if not self.mask.any():
+            if np.abs(self.wrench).max() > scale:
+                return "no rope in service, but a non-zero wrench is asked"
+            return None
+        if self.force[2] < -scale:
+            return f"net downward force f_z = {self.force[2]:.6g} N: ropes only pull upward (13)"
+        capacity = float(self.bounds[self.mask].sum())
+        if np.linalg.norm(self.force) > capacity * (1.0 + tol) + scale:
+            return (f"|f| = {np.linalg.norm(self.force):.6g} N exceeds the sum of the force "
+                    f"bounds of the ropes in service ({capacity:.6g} N)")
+        return None
+
+    def _forces(self, forces: np.ndarray) -> np.ndarray:
+        arr = np.asarray(forces, dtype=float)
+        if arr.shape != (self.n, 3):
+            raise AllocationError("forces", forces, f"has shape {arr.shape}, "
+                                  f"expected ({self.n}, 3)")
+        return arr
+
+
+def _array(name: str, value: object, ndim: int) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise AllocationError(name, value, "is not numeric") from exc
+    if arr.ndim != ndim:
+        raise AllocationError(name, value, f"has {arr.ndim} dimensions, expected {ndim}")
+    if not np.all(np.isfinite(arr)):
+        raise AllocationError(name, value, "contains NaN or infinity")
+    return arr
+
+
+def _scalar(name: str, value: object) -> float:
+    if isinstance(value, bool):
+        raise AllocationError(name, value, "must be a number, not a bool")
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise AllocationError(name, value, "is not a number") from exc
+    if not np.isfinite(number):
+        raise AllocationError(name, value, "must be finite")
+    return number
+
+
+def _bounds(max_force: object, n: int) -> np.ndarray:
+    if max_force is None:
+        return np.full(n, np.inf)
+    try:
+        arr = np.array(max_force, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise AllocationError("max_force", max_force, "is not numeric") from exc
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise AllocationError("max_force", max_force, f"has shape {arr.shape}, "
+                              f"expected a scalar or ({n},)")
+    if np.any(np.isnan(arr)) or np.any(arr <= 0):
+        raise AllocationError("max_force", max_force, "must be > 0 (inf allowed) for every rope")
+    return arr
+
+
+def _mask(active: object, n: int) -> np.ndarray:
+    if active is None:
+        return np.ones(n, dtype=bool)
+    arr = np.asarray(active)
+    if arr.shape != (n,) or arr.dtype != bool:
+        raise AllocationError("active", active, f"must be a boolean array of shape ({n},)")
+    return arr.copy()
+
+
+def _max0(values: np.ndarray) -> float:
+    return float(max(0.0, values.max())) if values.size else 0.0

@@ -1,0 +1,1 @@
+"""studies: scenarios, the closed-loop simulation, comparisons, sweeps and the squadlift CLI."""

@@ -1,0 +1,64 @@
+#!/usr/bin/env python3
+"""Set-up and the project's two commands, with nothing but python3 (3.11+) on the machine.
+
+    python3 tasks.py main [ARGS...]   compare the allocators on the paper scenario (the main job)
+    python3 tasks.py test [ARGS...]   run the test suite (what .ci/run calls)
+
+Each creates ``.venv`` and installs the project (editable, with its test extras) when the
+virtual environment is missing or ``pyproject.toml`` changed since the last install.
+Extra arguments are passed on: to ``squadlift compare`` for ``main``, to pytest for ``test``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+VENV = ROOT / ".venv"
+STAMP = VENV / ".squadlift-install-stamp"
+BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
+
+
+def _fingerprint() -> str:
+    return hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
+
+
+def ensure_environment() -> Path:
+    """Create the virtual environment and install the project when needed; return its python."""
+    python = BIN / ("python.exe" if os.name == "nt" else "python")
+    if not python.exists():
+        print(f"[tasks] creating virtual environment in {VENV}", flush=True)
+        venv.EnvBuilder(with_pip=True, clear=True).create(VENV)
+    if not STAMP.exists() or STAMP.read_text() != _fingerprint():
+        print("[tasks] installing squadlift and its dependencies (once)", flush=True)
+        subprocess.run(
+            [str(python), "-m", "pip", "install", "--quiet", "-e", f"{ROOT}[test]"],
+            check=True,
+            cwd=ROOT,
+        )
+        STAMP.write_text(_fingerprint())
+    return python
+
+
+def main(argv: list[str]) -> int:
+    if not argv or argv[0] not in {"main", "test"}:
+        print(__doc__)
+        return 2
+    task, rest = argv[0], argv[1:]
+    python = ensure_environment()
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONHASHSEED="0")
+    if task == "main":
+        cmd = [str(BIN / "squadlift"), "compare", *rest]
+    else:
+        cmd = [str(python), "-m", "pytest", *rest]
+    print("[tasks] " + " ".join(cmd), flush=True)
+    return subprocess.run(cmd, cwd=ROOT, env=env).returncode
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
