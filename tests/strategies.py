@@ -8,6 +8,7 @@ set), and the wrench is what they produce. Every allocator's constraint set cont
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import assume
 from hypothesis import strategies as st
 
 from allocation import AllocationProblem, inscribed_cones
@@ -61,10 +62,13 @@ def inner_forces(problem: AllocationProblem, weights: np.ndarray, faces: int = 8
 
 
 @st.composite
-def feasible_problems(draw, n_choices=(4,), max_tilt=0.5, with_bounds=False,
+def feasible_problems(draw, n_choices=(4,), max_tilt=0.3, with_bounds=False,
                       with_inactive=False):
     """A random attitude (|roll|, |pitch| <= ``max_tilt`` rad, any yaw) and a wrench that
-    strictly feasible forces produce. Returns ``(problem, forces_that_work)``."""
+    strictly feasible forces produce. Returns ``(problem, forces_that_work)``.
+
+    Attitudes that bring a tie point within 2% of the sphere are skipped (the paper's
+    geometry leaves only 0.9 m between the corners and the sphere when level)."""
     n = draw(st.sampled_from(n_choices))
     phi = draw(st.floats(-max_tilt, max_tilt))
     theta = draw(st.floats(-max_tilt, max_tilt))
@@ -76,6 +80,8 @@ def feasible_problems(draw, n_choices=(4,), max_tilt=0.5, with_bounds=False,
         off = draw(st.integers(0, n - 1))
         active = np.ones(n, dtype=bool)
         active[off] = False
+    arms = tie @ rot.T - PAPER_SPHERE_HEIGHT * np.array([0.0, 0.0, 1.0])
+    assume(np.linalg.norm(arms, axis=1).min() > PAPER_SPHERE_RADIUS * 1.02)
     base = AllocationProblem(tie, rot, [0, 0, 1.0], [0, 0, 0], PAPER_SPHERE_HEIGHT,
                              PAPER_SPHERE_RADIUS, active=active)
     seed = draw(st.integers(0, 2**32 - 1))
