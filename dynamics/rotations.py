@@ -154,3 +154,28 @@ def body_rate_map_partials(eta: np.ndarray) -> np.ndarray:
     d_phi = _matrix([[0.0, 0.0, 0.0], [0.0, -sf, ct * cf], [0.0, -cf, -ct * sf]], phi)
     d_theta = _matrix([[0.0, 0.0, -ct], [0.0, 0.0, -st * sf], [0.0, 0.0, -st * cf]], phi)
     return np.stack([d_phi, d_theta, np.zeros_like(d_phi)], axis=-3)
+
+
+def thrust_attitude(thrust_vector: np.ndarray, yaw: np.ndarray | float) -> tuple[np.ndarray,
+                                                                              np.ndarray]:
+    """Attitude and thrust magnitude that produce a world thrust vector (NOTES section 4).
+
+    Solves ``rotation((phi, theta, yaw)) @ (0, 0, u) == Phi`` for ``Phi`` ``(..., 3)`` with
+    ``Phi_z > 0`` and any ``yaw`` ``(...)``; this replaces the garbled (29):
+
+        P = Rz(yaw)^T Phi,  theta = atan2(P_x, P_z),  phi = atan2(-P_y, hypot(P_x, P_z)),
+        u = |Phi|.
+
+    Returns ``(eta (..., 3), u (...))``. For ``Phi_z <= 0`` the result still reproduces the
+    direction when ``P_z`` > 0 after the yaw rotation, but a thrust vector pointing down means
+    the quad-rotor must flip: callers should treat it as out of the envelope.
+    """
+    phi_vec = np.asarray(thrust_vector, dtype=float)
+    yaw = np.broadcast_to(np.asarray(yaw, dtype=float), phi_vec.shape[:-1])
+    c, s = np.cos(yaw), np.sin(yaw)
+    px = c * phi_vec[..., 0] + s * phi_vec[..., 1]
+    py = -s * phi_vec[..., 0] + c * phi_vec[..., 1]
+    pz = phi_vec[..., 2]
+    theta = np.arctan2(px, pz)
+    phi = np.arctan2(-py, np.hypot(px, pz))
+    return np.stack([phi, theta, yaw], axis=-1), np.linalg.norm(phi_vec, axis=-1)
