@@ -61,7 +61,8 @@ def inscribed_cones(problem: AllocationProblem, margin: float = 0.0) -> Inscribe
     ``delta`` its angle from vertical and ``beta = asin(r/|a_i|)``. A cone whose axis leans
     ``theta`` from vertical, away from ``u``, has room ``min(pi/2 - theta, theta + delta -
     beta, pi - theta - delta - beta)`` (the ground plane (13), the upper nappe, the lower
-    nappe); the best ``theta`` in ``[0, pi/2]`` is found in closed form. Raises ``AllocationError`` when no cone of positive width fits.
+    nappe); the best ``theta`` in ``[0, pi/2]`` is found in closed form. Raises
+    ``AllocationError`` when no cone of positive width fits.
     """
     if not 0.0 <= margin < np.pi / 4:
         raise AllocationError("margin", margin, "must be in [0, pi/4) radians")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 from functools import cached_property
 
 import numpy as np
@@ -11,7 +11,7 @@ import numpy as np
 from .problem import AllocationProblem, Violations
 
 
-class AllocationStatus(str, Enum):
+class AllocationStatus(StrEnum):
     """The outcome of one ``solve`` call, read from the solver's own status code.
 
     - ``OPTIMAL``: the solver reports convergence to its tolerances;

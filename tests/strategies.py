@@ -14,30 +14,13 @@ from hypothesis import strategies as st
 from allocation import AllocationProblem, inscribed_cones
 from allocation.cones import cone_generators
 from dynamics.rotations import rotation
+from studies.layouts import rectangle as rectangle_tie_points
 
 PAPER_TIE_POINTS = np.array([[2.0, 1.0, 0.2], [2.0, -1.0, 0.2], [-2.0, -1.0, 0.2],
                              [-2.0, 1.0, 0.2]])
 PAPER_SPHERE_HEIGHT = 4.0
 PAPER_SPHERE_RADIUS = 3.5
 LOAD_WEIGHT = 3.0 * 9.81
-
-
-def rectangle_tie_points(n: int, length: float = 4.0, width: float = 2.0,
-                         height: float = 0.2) -> np.ndarray:
-    """``n`` tie points spread evenly on the perimeter of a ``length x width`` rectangle."""
-    perimeter = 2 * (length + width)
-    s = (np.arange(n) + 0.5) * perimeter / n
-    pts = []
-    for d in s:
-        if d < length:
-            pts.append((length / 2 - d, width / 2))
-        elif d < length + width:
-            pts.append((-length / 2, width / 2 - (d - length)))
-        elif d < 2 * length + width:
-            pts.append((-length / 2 + (d - length - width), -width / 2))
-        else:
-            pts.append((length / 2, -width / 2 + (d - 2 * length - width)))
-    return np.array([(x, y, height) for x, y in pts])
 
 
 def paper_problem(force=(0.0, 0.0, LOAD_WEIGHT), torque=(0.0, 0.0, 0.0), eta=(0.0, 0.0, 0.0),

@@ -1,0 +1,161 @@
+#!/usr/bin/env python3
+"""Benchmark every allocator and backend on one fixed sequence of wrenches (issue 3).
+
+The sequence: 2,000 samples of the paper's helix flight (Section 7: rho = 10 m, Omega = 0.1
+rad/s, V_c = 0.1 m/s) for one 62.8 s turn, with the wrench a perfect load controller would
+ask -- f = m (xi_ddot_r + g e3) - gust, tau_w = Q^-T (J_eta eta_ddot_r + C) -- under the
+paper's gust pulses (49) scaled by --gust (default 3, i.e. 6 N pulses) and a small attitude
+wobble (roll/pitch +-0.05 rad at 0.5 rad/s) so the geometry moves. n > 4 ropes sit on the
+perimeter of the paper's 4 m x 2 m rectangle (studies.layouts.rectangle).
+
+Per allocator and n it prints: median and p95 of ``solve_time`` (the whole solve call), the
+failures (status not optimal/inaccurate), max equality residual, max violation of the
+ORIGINAL constraints (12) in N of perpendicular miss and (13) in N, and the objective's
+ratio to the best ORIGINAL-feasible objective found by any allocator at that sample (mean
+and max). Timing ratios are taken inside one run, since the machine is shared and noisy.
+
+    python benchmarks/allocation_benchmark.py [--samples 2000] [--sizes 4 8 16 32]
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+
+from allocation import AllocationProblem, make_allocator
+from dynamics.rigid_body import RigidBody
+from dynamics.rotations import world_rate_map_inverse_transpose
+from dynamics.wind import GaussianGust
+from studies.layouts import rectangle
+from studies.scenario import PAPER_TIE_POINTS
+
+ALLOCATORS = [
+    "sqp",
+    "socp:cone=inscribed,backend=clarabel",
+    "socp:cone=inscribed,backend=cvxpy",
+    "socp:cone=linearized,backend=clarabel",
+    "socp:cone=linearized,backend=cvxpy",
+    "qp:backend=osqp",
+    "qp:backend=daqp",
+    "qp:backend=proxqp",
+    "pinv",
+]
+FEASIBLE_TOL = 1e-6
+
+
+def wrench_sequence(samples: int, gust_scale: float, duration: float = 2 * np.pi / 0.1):
+    """``(times, attitudes (k, 3), forces (k, 3), torques (k, 3))`` along the helix."""
+    load = RigidBody(3.0, np.diag([1.04, 4.04, 5.0]), name="load")  # physical plate (quiet)
+    gust = GaussianGust.paper()
+    rho, omega, climb = 10.0, 0.1, 0.1
+    t = np.linspace(0.0, duration, samples)
+    wob = 0.05
+    eta = np.column_stack([wob * np.sin(0.5 * t), wob * np.cos(0.5 * t), omega * t])
+    eta_d = np.column_stack([wob * 0.5 * np.cos(0.5 * t), -wob * 0.5 * np.sin(0.5 * t),
+                             np.full_like(t, omega)])
+    eta_dd = np.column_stack([-wob * 0.25 * np.sin(0.5 * t), -wob * 0.25 * np.cos(0.5 * t),
+                              np.zeros_like(t)])
+    acc = np.column_stack([-rho * omega**2 * np.sin(omega * t), -rho * omega**2 * np.cos(omega * t),
+                           np.zeros_like(t)])
+    forces = np.empty((samples, 3))
+    torques = np.empty((samples, 3))
+    for k in range(samples):
+        wind = gust_scale * np.asarray(gust.force(float(t[k])))
+        forces[k] = load.mass * (acc[k] + load.gravity * np.array([0, 0, 1.0])) - wind
+        tau_eta = load.inertia_eta(eta[k]) @ eta_dd[k] + load.coriolis(eta[k], eta_d[k])
+        torques[k] = world_rate_map_inverse_transpose(eta[k]) @ tau_eta
+    return t, eta, forces, torques
+
+
+def problems_for(n: int, eta: np.ndarray, forces: np.ndarray, torques: np.ndarray):
+    from dynamics.rotations import rotation
+
+    tie = np.array(PAPER_TIE_POINTS) if n == 4 else rectangle(n)
+    rots = rotation(eta)
+    return [AllocationProblem(tie, rots[k], forces[k], torques[k], 4.0, 3.5)
+            for k in range(len(forces))]
+
+
+def run(spec: str, problems: list[AllocationProblem]) -> pd.DataFrame:
+    allocator = make_allocator(spec)
+    rows = []
+    gc.disable()
+    try:
+        for k, problem in enumerate(problems):
+            result = allocator.solve(problem)
+            v = result.violations
+            rows.append((k, result.solve_time, result.found, result.objective, v.equality,
+                         v.sphere, v.upward, result.iterations))
+    finally:
+        gc.enable()
+    return pd.DataFrame(rows, columns=["sample", "solve_time", "found", "objective", "equality",
+                                       "sphere", "upward", "iterations"]).assign(allocator=spec)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=2000)
+    parser.add_argument("--sizes", type=int, nargs="+", default=[4, 8, 16, 32])
+    parser.add_argument("--gust", type=float, default=3.0, help="gust amplitude scale")
+    parser.add_argument("--allocators", nargs="+", default=ALLOCATORS)
+    parser.add_argument("--csv", help="also write the per-sample table here")
+    args = parser.parse_args(argv)
+
+    _, eta, forces, torques = wrench_sequence(args.samples, args.gust)
+    print(f"# {args.samples} wrenches, helix + gust x{args.gust}; "
+          f"numpy {np.__version__}; python {sys.version.split()[0]}")
+    all_rows = []
+    for n in args.sizes:
+        problems = problems_for(n, eta, forces, torques)
+        frames = []
+        for spec in args.allocators:
+            start = time.perf_counter()
+            frame = run(spec, problems)
+            frame["wall"] = time.perf_counter() - start
+            frames.append(frame.assign(n=n))
+        table = pd.concat(frames, ignore_index=True)
+        feasible = ((table.equality <= FEASIBLE_TOL * 30) & (table.sphere <= FEASIBLE_TOL * 10)
+                    & (table.upward <= FEASIBLE_TOL * 10) & table.found)
+        best = table[feasible].groupby("sample").objective.min()
+        table["ratio"] = table.objective / table["sample"].map(best)
+        all_rows.append(table)
+        summary = table.groupby("allocator", sort=False).agg(
+            median_ms=("solve_time", lambda s: 1e3 * s.median()),
+            p95_ms=("solve_time", lambda s: 1e3 * s.quantile(0.95)),
+            failures=("found", lambda s: int((~s).sum())),
+            max_equality=("equality", "max"),
+            max_sphere_N=("sphere", "max"),
+            max_upward_N=("upward", "max"),
+            ratio_mean=("ratio", "mean"),
+            ratio_max=("ratio", "max"),
+            iterations=("iterations", "median"),
+        )
+        ref = summary.median_ms.get("socp:cone=inscribed,backend=clarabel", np.nan)
+        summary["x_socp_clarabel"] = summary.median_ms / ref
+        print(f"\n## n = {n}")
+        with pd.option_context("display.width", 200, "display.max_columns", 20,
+                               "display.float_format", "{:.4g}".format):
+            print(summary.to_string())
+        pairs = [("socp:cone=inscribed,backend=cvxpy", "socp:cone=inscribed,backend=clarabel"),
+                 ("socp:cone=linearized,backend=cvxpy", "socp:cone=linearized,backend=clarabel")]
+        for slow, fast in pairs:
+            if slow in summary.index and fast in summary.index:
+                print(f"speed-up {fast} over {slow}: "
+                      f"{summary.median_ms[slow] / summary.median_ms[fast]:.1f}x (same run)")
+        if "sqp" in summary.index and "socp:cone=linearized,backend=clarabel" in summary.index:
+            both = table.pivot_table(index="sample", columns="allocator", values="objective")
+            gap = both["socp:cone=linearized,backend=clarabel"] / both["sqp"] - 1.0
+            print(f"socp linearized vs sqp objective: mean {100 * gap.mean():+.4f}%, "
+                  f"max {100 * gap.max():+.4f}%")
+    if args.csv:
+        pd.concat(all_rows).to_csv(args.csv, index=False)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,266 @@
+"""The scenario: every parameter of a simulation in one validated tree of frozen sections.
+
+``Scenario.paper()`` is the Section 7 maneuver. Values the paper states carry ``why="paper
+..."``; values it leaves open (NOTES section 6) carry the reason for the choice. ``squadlift
+run --describe`` (and ``Scenario.describe()``) prints the table. Scenarios load from and save
+to TOML with the same section names; an unknown key or an out-of-range value raises
+``ScenarioError`` naming it (``rope.stiffness``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import tomllib
+from collections.abc import Mapping
+from typing import Any, Literal
+
+import tomli_w
+
+from .errors import ScenarioError
+from .files import write_text
+from .params import Section, param
+
+PAPER_TIE_POINTS = ((2.0, 1.0, 0.2), (2.0, -1.0, 0.2), (-2.0, -1.0, 0.2), (-2.0, 1.0, 0.2))
+BOX_INERTIA = (1.04, 4.04, 5.0)
+"""A physical alternative to the paper's diag(1, 2, 4): a 3 kg plate 4 m x 2 m x 0.4 m
+(the tie-point rectangle), I = m (b^2 + c^2) / 12 per axis."""
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadSection(Section):
+    SECTION = "load"
+    mass: float = param(3.0, above=0.0, why="paper Section 7: m = 3 kg")
+    inertia: tuple[float, float, float] = param(
+        (1.0, 2.0, 4.0), above=0.0,
+        why="paper: J = diag(1, 2, 4); breaks the triangle inequality (NOTES 6), so the models "
+            "warn; BOX_INERTIA is a physical alternative")
+    tie_points: tuple[tuple[float, float, float], ...] = param(
+        PAPER_TIE_POINTS, why="paper: p1..p4 in body coordinates (m)")
+
+    def validate(self) -> None:
+        if len(self.tie_points) < 1:
+            raise ScenarioError("load.tie_points", self.tie_points, "needs at least one point")
+
+
+@dataclasses.dataclass(frozen=True)
+class QuadSection(Section):
+    SECTION = "quad"
+    mass: float = param(2.0, above=0.0, why="paper: m_q = 2 kg")
+    inertia: tuple[float, float, float] = param((0.5, 0.5, 0.2), above=0.0,
+                                                why="paper: J_q = diag(0.5, 0.5, 0.2)")
+    arm_length: float = param(0.3, above=0.0, why="not given: 0.3 m, a 2 kg class airframe")
+    thrust_factor: float = param(3e-5, above=0.0,
+                                 why="not given: B_o = 3e-5 N s^2, hover near 480 rad/s")
+    drag_factor: float = param(7.5e-7, above=0.0,
+                               why="not given: D_o = 7.5e-7 N m s^2, D_o/B_o = 0.025 m")
+    max_rotor_speed: float = param(816.0, above=0.0,
+                                   why="not given: 816 rad/s, max thrust 80 N = 2.9 x (weight "
+                                       "+ nominal rope pull)")
+
+
+@dataclasses.dataclass(frozen=True)
+class RopeSection(Section):
+    SECTION = "rope"
+    model: Literal["ideal", "elastic"] = param(
+        "ideal", why="paper: ideal ropes (the load receives the allocated forces)")
+    length: float = param(20.0, above=0.0, why="paper: l_i = 20 m (elastic: the rest length)")
+    stiffness: float = param(100.0, above=0.0,
+                             why="not given (elastic only): 100 N/m, 8 N stretches 8 cm")
+    damping: float = param(10.0, min=0.0,
+                           why="not given (elastic only): 10 N s/m, 0.35 of critical for a 2 kg "
+                               "quad on 100 N/m")
+
+
+@dataclasses.dataclass(frozen=True)
+class AllocationSection(Section):
+    SECTION = "allocation"
+    sphere_height: float = param(4.0, why="paper: r_o = 4 m")
+    sphere_radius: float = param(3.5, above=0.0, why="paper: r = 3.5 m")
+    max_force: float | None = param(None, above=0.0,
+                                    why="not given: ropes unbounded unless a study asks")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrajectorySection(Section):
+    SECTION = "trajectory"
+    radius: float = param(10.0, min=0.0, why="not given: helix radius rho = 10 m")
+    angular_rate: float = param(0.1, why="paper: Omega = 0.1 rad/s")
+    climb_rate: float = param(0.1, why="paper: V_c = 0.1 m/s")
+    start_height: float = param(10.0, why="not given: h_o = 10 m (no ground in the model)")
+
+
+@dataclasses.dataclass(frozen=True)
+class WindSection(Section):
+    SECTION = "wind"
+    enabled: bool = param(True, why="paper: gusts on x, y, z during the maneuver")
+    amplitude: tuple[float, float, float] = param((2.0, 2.0, 2.0), why="paper (49): rho = 2 N")
+    centre: tuple[float, float, float] = param((25.0, 35.0, 40.0), why="paper (49): t_c (s)")
+    width: tuple[float, float, float] = param((2.0, 2.0, 2.0), above=0.0,
+                                              why="paper (49): sigma = 2 s")
+    on_load: bool = param(True, why="NOTES 6: the gust acts on the load")
+    on_quads: bool = param(True, why="NOTES 6: ... and on each quad-rotor")
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadControlSection(Section):
+    SECTION = "load_control"
+    kp_position: float = param(4.0, above=0.0,
+                               why="not given: w_n = 2 rad/s, half the quads' 4 rad/s")
+    kd_position: float = param(4.0, above=0.0, why="not given: critically damped")
+    kp_attitude: float = param(4.0, above=0.0, why="not given: w_n = 2 rad/s")
+    kd_attitude: float = param(4.0, above=0.0, why="not given: critically damped")
+
+
+@dataclasses.dataclass(frozen=True)
+class QuadControlSection(Section):
+    SECTION = "quad_control"
+    kp_position: float = param(16.0, above=0.0, why="paper: k_p_xi = 16")
+    kd_position: float = param(4.0, above=0.0, why="paper: k_d_xi = 4")
+    kp_attitude: float = param(120.0, above=0.0, why="paper: k_p_eta = 120")
+    kd_attitude: float = param(12.0, above=0.0, why="paper: k_d_eta = 12")
+    reference_filter_frequency: float = param(
+        8.0, above=0.0, why="not given: command filter on (16) at 8 rad/s, twice the position "
+                            "loop's 4 rad/s")
+    reference_filter_damping: float = param(1.0, above=0.0, why="not given: no overshoot")
+    attitude_filter_frequency: float = param(
+        25.0, above=0.0, why="not given: 25 rad/s, about twice the attitude loop's 11 rad/s")
+    attitude_filter_damping: float = param(1.0, above=0.0, why="not given: no overshoot")
+    yaw: float = param(0.0, why="not given: quad-rotors hold yaw 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class AdaptiveSection(Section):
+    SECTION = "adaptive"
+    enabled: bool = param(True, why="paper: the SHL-NN adaptive element is on")
+    hidden: int = param(8, min=1, why="not given: 8 hidden units per channel")
+    alpha: float = param(1.0, above=0.0, why="not given: sigmoid slope 1")
+    gamma_w: float = param(2.0, above=0.0, why="paper: gamma_W = 2")
+    gamma_v: float = param(2.0, above=0.0, why="paper: gamma_V = 2")
+    kappa: float = param(4.0, min=0.0, why="paper: kappa = 4")
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelSection(Section):
+    """The controllers' model as a ratio of the plant's value (1 = exact model)."""
+
+    SECTION = "model"
+    load_mass: float = param(1.0, above=0.0, why="exact model unless a study asks (mismatch)")
+    load_inertia: float = param(1.0, above=0.0, why="exact model unless a study asks")
+    quad_mass: float = param(1.0, above=0.0, why="exact model unless a study asks")
+    quad_inertia: float = param(1.0, above=0.0, why="exact model unless a study asks")
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulationSection(Section):
+    SECTION = "simulation"
+    duration: float = param(2 * math.pi / 0.1, above=0.0,
+                            why="not given: one helix turn, 2 pi / Omega = 62.8 s")
+    dt: float = param(0.02, above=0.0, max=0.1,
+                      why="not given: 50 Hz control, ZOH lag 0.01 s vs 11 rad/s attitude loop")
+    substeps: int = param(2, min=1, why="not given: RK4 at 100 Hz inside each sample")
+    seed: int = param(0, min=0, why="deterministic: seeds the NN initial weights")
+    divergence_limit: float = param(100.0, above=0.0,
+                                    why="a load error above 100 m means the loop diverged")
+
+
+@dataclasses.dataclass(frozen=True)
+class FailureEvent(Section):
+    SECTION = "failures"
+    agent: int = param(0, min=0, why="index of the quad-rotor / rope that fails")
+    time: float = param(30.0, min=0.0, why="s")
+    kind: Literal["rope_cut", "motor_loss"] = param("rope_cut", why="what fails")
+    detection_delay: float = param(0.0, min=0.0,
+                                   why="s until the allocator stops counting on the agent")
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario(Section):
+    """The whole parameter tree; see the module docstring."""
+
+    SECTION = ""
+    name: str = param("paper", why="a label for tables and figures")
+    load: LoadSection = param(default_factory=LoadSection)
+    quad: QuadSection = param(default_factory=QuadSection)
+    rope: RopeSection = param(default_factory=RopeSection)
+    allocation: AllocationSection = param(default_factory=AllocationSection)
+    trajectory: TrajectorySection = param(default_factory=TrajectorySection)
+    wind: WindSection = param(default_factory=WindSection)
+    load_control: LoadControlSection = param(default_factory=LoadControlSection)
+    quad_control: QuadControlSection = param(default_factory=QuadControlSection)
+    adaptive: AdaptiveSection = param(default_factory=AdaptiveSection)
+    model: ModelSection = param(default_factory=ModelSection)
+    simulation: SimulationSection = param(default_factory=SimulationSection)
+    failures: tuple[FailureEvent, ...] = param((), why="none in the paper")
+
+    def validate(self) -> None:
+        n = len(self.load.tie_points)
+        for i, event in enumerate(self.failures):
+            if event.agent >= n:
+                raise ScenarioError(f"failures[{i}].agent", event.agent,
+                                    f"there are only {n} agents (0..{n - 1})")
+        if self.simulation.duration < self.simulation.dt:
+            raise ScenarioError("simulation.duration", self.simulation.duration,
+                                f"is shorter than one sample (dt = {self.simulation.dt})")
+
+    @property
+    def n(self) -> int:
+        """Number of quad-rotors (one per tie point)."""
+        return len(self.load.tie_points)
+
+    # -- constructors -----------------------------------------------------------------------
+    @classmethod
+    def paper(cls) -> Scenario:
+        """The paper's Section 7 maneuver (one helix turn, gusts, ideal ropes)."""
+        return cls()
+
+    @classmethod
+    def from_toml(cls, source: str | os.PathLike[str]) -> Scenario:
+        """Load a TOML file (a path) or TOML text; missing keys keep the paper's values."""
+        text = _read_source(source)
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError("scenario", str(source), f"is not valid TOML: {exc}") from exc
+        return cls.from_dict(data, "")
+
+    def to_toml(self) -> str:
+        return tomli_w.dumps(self.to_dict())
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the scenario as TOML, atomically."""
+        write_text(path, self.to_toml())
+
+    def with_values(self, values: Mapping[str, Any]) -> Scenario:
+        """A copy with dotted fields replaced, e.g. ``{"rope.stiffness": 50}``; validated."""
+        data = self.to_dict()
+        for dotted, value in values.items():
+            node = data
+            parts = dotted.split(".")
+            for part in parts[:-1]:
+                if part not in node or not isinstance(node[part], dict):
+                    known = [k for k, v in node.items() if isinstance(v, dict)]
+                    raise ScenarioError(dotted, value,
+                                        f"unknown section {part!r}; known: {', '.join(known)}")
+                node = node[part]
+            node[parts[-1]] = list(value) if isinstance(value, tuple) else value
+        return type(self).from_dict(data, "")
+
+    def fingerprint(self) -> str:
+        """A stable hash of every value (for run ids)."""
+        blob = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def _read_source(source: str | os.PathLike[str]) -> str:
+    if isinstance(source, os.PathLike) or (isinstance(source, str) and "\n" not in source
+                                           and source.endswith(".toml")):
+        try:
+            with open(source, encoding="utf-8") as handle:
+                return handle.read()
+        except OSError as exc:
+            raise ScenarioError("scenario", str(source), f"cannot be read: {exc}") from exc
+    return str(source)
