@@ -22,7 +22,7 @@ from .rotations import E3, rotation
 from .validation import finite_array, inertia_matrix, positive
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Quadrotor:
     """Quad-rotor parameters (SI units). ``inertia`` is body-frame, ``(3, 3)`` or its diagonal.
 

@@ -46,7 +46,7 @@ def principal_moments_physical(inertia: np.ndarray, rtol: float = 1e-9) -> bool:
     return bool(moments[0] + moments[1] >= moments[2] * (1.0 - rtol))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RigidBody:
     """A rigid body of ``mass`` (kg) and body-frame ``inertia`` ``(3, 3)`` (kg m^2).
 

@@ -24,11 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ModelError
-from .validation import finite_array
+from .validation import boolean_mask, finite_array
 
 __all__ = ["ElasticRope", "IdealRope", "Rope"]
 
-_TINY_LENGTH = 1e-12
+TINY_LENGTH = 1e-12
 """m; a tie point and its quad-rotor closer than this have no rope direction (force 0)."""
 
 
@@ -100,7 +100,7 @@ class IdealRope:
         allocated = finite_array("rope_forces", allocated, (None, 3))
         if intact is None:
             return allocated.copy()
-        mask = _mask("rope_intact", intact, allocated.shape[0])
+        mask = boolean_mask("rope_intact", intact, allocated.shape[0])
         return allocated * mask[:, None]
 
 
@@ -189,7 +189,7 @@ class ElasticRope:
         """Unchecked ``(tension (n,), unit direction tie -> quad (n, 3))``."""
         d = quad_position - tie_position
         length = np.sqrt(np.einsum("ij,ij->i", d, d))
-        direction = d / np.maximum(length, _TINY_LENGTH)[:, None]
+        direction = d / np.maximum(length, TINY_LENGTH)[:, None]
         rate = np.einsum("ij,ij->i", direction, quad_velocity - tie_velocity)
         stretch = length - self.rest_length
         tension = np.maximum(self.stiffness * stretch + self.damping * rate, 0.0)
@@ -198,13 +198,3 @@ class ElasticRope:
 
 Rope = IdealRope | ElasticRope
 """Either rope model."""
-
-
-def _mask(field: str, value: object, n: int) -> np.ndarray:
-    """A ``(n,)`` boolean mask (``ModelError`` for another dtype or shape)."""
-    arr = np.asarray(value)
-    if arr.dtype != np.bool_:
-        raise ModelError(field, value, f"must be booleans, got dtype {arr.dtype}")
-    if arr.shape != (n,):
-        raise ModelError(field, value, f"has shape {arr.shape}, expected ({n},)")
-    return arr

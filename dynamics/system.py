@@ -33,9 +33,9 @@ import numpy as np
 from .errors import ModelError
 from .quadrotor import Quadrotor
 from .rigid_body import RigidBody
-from .ropes import _TINY_LENGTH, ElasticRope, IdealRope, _mask
+from .ropes import TINY_LENGTH, ElasticRope, IdealRope
 from .rotations import GIMBAL_TOLERANCE, check_gimbal, rotation, skew, world_rate_map
-from .validation import finite_array, finite_scalar, positive
+from .validation import boolean_mask, finite_array, finite_scalar, positive
 from .wind import NoWind, Wind
 
 __all__ = ["CoupledSystem", "PlantInput", "SystemState"]
@@ -131,7 +131,8 @@ class PlantInput:
             object.__setattr__(self, "rope_forces", _frozen(forces))
         for attr in ("rope_intact", "motor_ok"):
             value = getattr(self, attr)
-            mask = np.ones(n, dtype=bool) if value is None else _mask(f"u.{attr}", value, n)
+            mask = (np.ones(n, dtype=bool) if value is None
+                    else boolean_mask(f"u.{attr}", value, n))
             mask = np.array(mask, dtype=bool)
             mask.setflags(write=False)
             object.__setattr__(self, attr, mask)
@@ -338,7 +339,7 @@ class CoupledSystem:
         if self._elastic:
             assert isinstance(self.rope, ElasticRope)
             intact = (np.ones(self._n, dtype=bool) if rope_intact is None
-                      else _mask("rope_intact", rope_intact, self._n))
+                      else boolean_mask("rope_intact", rope_intact, self._n))
             tie_pos, _ = self.tie_points_world(x)
             stored = self.rope.potential_energy(tie_pos, bodies[1:, 0])
             energy += float(stored[intact].sum())
@@ -497,7 +498,7 @@ class CoupledSystem:
         tie = tie_map.dot(self._tie_h)  # (6, n): tie-point positions, then velocities
         d = rows[0:3, 1:] - tie[0:3]  # (3, n) tie point -> quad-rotor
         d_dot = rows[6:9, 1:] - tie[3:6]
-        length = np.sqrt(np.maximum((d * d).sum(axis=0), _TINY_LENGTH**2))
+        length = np.sqrt(np.maximum((d * d).sum(axis=0), TINY_LENGTH**2))
         inv_length = 1.0 / length
         stretch = length - self._rest
         tension = held.stiffness * stretch + held.damping * ((d * d_dot).sum(axis=0) * inv_length)

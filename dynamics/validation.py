@@ -73,3 +73,13 @@ def inertia_matrix(field: str, value: object, error: type[E] = ModelError) -> np
     if np.linalg.eigvalsh(mat).min() <= 0.0:
         raise error(field, value, "is not positive definite")
     return mat
+
+
+def boolean_mask(field: str, value: object, n: int, error: type[E] = ModelError) -> np.ndarray:
+    """A ``(n,)`` boolean mask (``error`` for another dtype or shape)."""
+    arr = np.asarray(value)
+    if arr.dtype != np.bool_:
+        raise error(field, value, f"must be booleans, got dtype {arr.dtype}")
+    if arr.shape != (n,):
+        raise error(field, value, f"has shape {arr.shape}, expected ({n},)")
+    return arr
