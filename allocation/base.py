@@ -58,6 +58,7 @@ class Allocator(ABC):
 
     def __init__(self) -> None:
         self._previous: np.ndarray | None = None
+        self._label: str | None = None
 
     # -- the interface ---------------------------------------------------------------------
     def solve(self, problem: AllocationProblem) -> Allocation:
@@ -126,8 +127,11 @@ class Allocator(ABC):
     @property
     def label(self) -> str:
         """``name`` plus the options that tell variants apart, e.g. ``qp:backend=daqp``."""
-        opts = self.options()
-        return self.name + (":" + ",".join(f"{k}={v}" for k, v in opts.items()) if opts else "")
+        if self._label is None:  # options are fixed at construction: build it once
+            opts = self.options()
+            self._label = self.name + (
+                ":" + ",".join(f"{k}={v}" for k, v in opts.items()) if opts else "")
+        return self._label
 
     def options(self) -> dict[str, Any]:
         """The options that define this allocator (for labels, manifests and run ids)."""

@@ -402,11 +402,6 @@ class QPAllocator(Allocator):
         self.geometry = ConeGeometry(self.settings.faces, self.settings.cap)
         self._backend: QPBackend = _make_backend(self.settings)
         self._weights_cache: tuple[int, np.ndarray] | None = None
-        self._label = super().label  # the options are frozen: build the label once
-
-    @property
-    def label(self) -> str:
-        return self._label
 
     @property
     def setups(self) -> int:

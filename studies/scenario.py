@@ -134,13 +134,30 @@ class QuadControlSection(Section):
 
 @dataclasses.dataclass(frozen=True)
 class AdaptiveSection(Section):
+    """The SHL-NN adaptive element (37)-(38), one network per channel per quad-rotor."""
+
     SECTION = "adaptive"
     enabled: bool = param(True, why="paper: the SHL-NN adaptive element is on")
     hidden: int = param(8, min=1, why="not given: 8 hidden units per channel")
-    alpha: float = param(1.0, above=0.0, why="not given: sigmoid slope 1")
-    gamma_w: float = param(2.0, above=0.0, why="paper: gamma_W = 2")
-    gamma_v: float = param(2.0, above=0.0, why="paper: gamma_V = 2")
+    alpha: float = param(1.0, above=0.0, why="not given: sigmoid slope 1 on inputs scaled to O(1)")
+    gamma_w: float = param(2.0, min=0.0, why="paper: gamma_W = 2")
+    gamma_v: float = param(2.0, min=0.0, why="paper: gamma_V = 2")
     kappa: float = param(4.0, min=0.0, why="paper: kappa = 4")
+    initial_weight_scale: float = param(1.0, min=0.0,
+                                        why="not given: V ~ N(0, 1/(n1+1)), W = 0 (zero output)")
+    position_q: tuple[float, ...] = param(
+        (64.0, 64.0, 256.0, 1.0, 1.0, 1.0), above=0.0,
+        why="not given: Lyapunov Q of the translation channel (x, y, z errors, then rates); "
+            "sets learning speed and the e-modification ceiling, see control.quad")
+    attitude_q: tuple[float, ...] = param(
+        (2400.0, 1.0), above=0.0, why="not given: Lyapunov Q (errors, rates) of the rotation "
+                                     "channel, P_12 = 10 with k_p = 120")
+    position_input_scales: tuple[float, ...] = param(
+        (5.0, 5.0, 5.0, 2.0, 2.0, 2.0), above=0.0,
+        why="not given: inputs (pseudo-control, velocity) over 5 m/s^2 and 2 m/s")
+    attitude_input_scales: tuple[float, ...] = param(
+        (20.0, 20.0, 20.0, 1.0, 1.0, 1.0), above=0.0,
+        why="not given: inputs (pseudo-control, rates) over 20 rad/s^2 and 1 rad/s")
 
 
 @dataclasses.dataclass(frozen=True)
