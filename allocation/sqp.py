@@ -100,8 +100,12 @@ class SQPAllocator(Allocator):
         self._workspace_key: tuple | None = None
 
     def options(self) -> dict[str, object]:
-        return {"tolerance": self.tolerance, "max_iterations": self.max_iterations,
-                "smoothing": self.smoothing, "warm_start": self.warm_start}
+        """The options that differ from the defaults (so the default label is ``sqp``)."""
+        current = {"tolerance": self.tolerance, "max_iterations": self.max_iterations,
+                   "smoothing": self.smoothing, "warm_start": self.warm_start}
+        defaults = {"tolerance": 1e-8, "max_iterations": 200, "smoothing": 1e-3,
+                    "warm_start": True}
+        return {k: v for k, v in current.items() if v != defaults[k]}
 
     def _reset(self) -> None:
         self._workspace = None

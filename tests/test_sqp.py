@@ -245,7 +245,7 @@ def test_result_reports_the_slsqp_mode_and_its_iterations():
     assert result.status is OPTIMAL
     assert "SLSQP mode 0" in result.message
     assert result.iterations > 0
-    assert result.allocator.startswith("sqp:")
+    assert result.allocator == "sqp"
 
 
 def test_iteration_limit_is_never_reported_optimal():
@@ -332,8 +332,9 @@ def test_options_define_the_label_and_round_trip_through_the_registry():
     allocator = make_allocator("sqp:tolerance=1e-9,max_iterations=50,warm_start=false")
     assert isinstance(allocator, SQPAllocator)
     assert allocator.options() == {"tolerance": 1e-9, "max_iterations": 50,
-                                   "smoothing": 1e-3, "warm_start": False}
-    assert allocator.label == ("sqp:tolerance=1e-09,max_iterations=50,smoothing=0.001,"
-                               "warm_start=False")
+                                   "warm_start": False}
+    assert allocator.label == "sqp:tolerance=1e-09,max_iterations=50,warm_start=False"
+    assert SQPAllocator().label == "sqp"
+    assert make_allocator(allocator.label).options() == allocator.options()
     with pytest.raises(AllocationError):
         make_allocator("sqp", backend="osqp")
