@@ -1,0 +1,182 @@
+"""The load's tracking controller (6)-(9), with the corrections of NOTES sections 1-2.
+
+Errors (6) ``e_xi = xi_r - xi``, ``e_eta = eta_r - eta`` (the angle error wrapped to (-pi, pi]),
+stable error dynamics (7), pseudo-controls (9):
+
+    v_xi  = xi_r_ddot  + k_d^xi  e_xi_dot  + k_p^xi  e_xi                      (9)
+    v_eta = eta_r_ddot + k_d^eta e_eta_dot + k_p^eta e_eta
+
+and the feedback-linearising wrench that makes (5) the double integrator (8) for the MODEL:
+
+    f       = m (v_xi + g e3) - f_ext                    (9), f_0 = -m g e3 moved across
+    tau_eta = J_eta v_eta + C(eta, eta_dot)             (9) with NOTES 1-2 (J_eta = W^T J W)
+    tau_w   = Q^-T tau_eta                               NOTES 2: what (10) allocates
+
+``f_ext`` is an optional known external force on the load (feed-forward, default zero).
+Computed without inverting a rate map: with ``omega = W eta_dot`` (body rate),
+
+    tau_b = J (W v_eta + W_dot eta_dot) + omega x (J omega),   tau_eta = W^T tau_b,
+    tau_w = Q^-T W^T tau_b = R tau_b          (W = R^T Q, so Q^-T W^T = R)
+
+which is the same vector (``tests/test_control_load.py`` pins it against ``RigidBody``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dynamics.errors import GimbalLockError, ModelError
+from dynamics.rigid_body import RigidBody
+from dynamics.rotations import GIMBAL_TOLERANCE
+from dynamics.validation import finite_array
+
+from .trajectory import LoadReference
+
+_TWO_PI = 2.0 * math.pi
+
+
+def gain_vector(field: str, value: object) -> np.ndarray:
+    """A gain as a read-only ``(3,)`` array: a number > 0 or three of them (``ModelError``)."""
+    if isinstance(value, bool):
+        raise ModelError(field, value, "must be a number > 0 or three of them, not a bool")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(field, value, "is not numeric") from exc
+    if arr.shape not in ((), (3,)):
+        raise ModelError(field, value, f"has shape {arr.shape}, expected () or (3,)")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
+        raise ModelError(field, value, "must be finite and > 0")
+    out = np.array(np.broadcast_to(arr, (3,)))
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True)
+class LoadGains:
+    """PD gains of (7), (9): each a number > 0 or ``(3,)`` of them (per axis / per angle).
+
+    The paper does not give the load-loop gains (NOTES 6): the scenario chooses them. Stored
+    as read-only ``(3,)`` arrays.
+    """
+
+    kp_position: np.ndarray | float
+    kd_position: np.ndarray | float
+    kp_attitude: np.ndarray | float
+    kd_attitude: np.ndarray | float
+
+    def __post_init__(self) -> None:
+        for name in ("kp_position", "kd_position", "kp_attitude", "kd_attitude"):
+            object.__setattr__(self, name, gain_vector(f"load_gains.{name}", getattr(self, name)))
+
+
+@dataclass(frozen=True, slots=True)
+class LoadCommand:
+    """The load controller's output at one sample, each ``(3,)``.
+
+    ``force`` f (world, N) and ``torque`` tau_w (WORLD frame, N m, about the centre of mass:
+    what the allocation (10) takes); ``torque_eta`` the generalised torque tau_eta;
+    ``v_position``, ``v_attitude`` the pseudo-controls (9); ``position_error`` e_xi and
+    ``attitude_error`` e_eta (6).
+    """
+
+    force: np.ndarray
+    torque: np.ndarray
+    torque_eta: np.ndarray
+    v_position: np.ndarray
+    v_attitude: np.ndarray
+    position_error: np.ndarray
+    attitude_error: np.ndarray
+
+
+class LoadController:
+    """(6)-(9) for the load MODEL ``model`` (its mass and inertia may differ from the plant's).
+
+    Stateless apart from its parameters; ``reset()`` exists for symmetry with the others.
+    """
+
+    def __init__(self, model: RigidBody, gains: LoadGains):
+        if not isinstance(model, RigidBody):
+            raise ModelError("load_controller.model", model, "must be a RigidBody")
+        if not isinstance(gains, LoadGains):
+            raise ModelError("load_controller.gains", gains, "must be a LoadGains")
+        self.model = model
+        self.gains = gains
+        self._mass, self._gravity = float(model.mass), float(model.gravity)
+        self._inertia = tuple(tuple(row) for row in model.inertia.tolist())
+        self._kp_p, self._kd_p = gains.kp_position, gains.kd_position
+        self._kp_a, self._kd_a = gains.kp_attitude, gains.kd_attitude
+
+    def reset(self) -> None:
+        """Nothing to reset: the load law keeps no internal state."""
+
+    def wrench(self, position: np.ndarray, attitude: np.ndarray, velocity: np.ndarray,
+               rates: np.ndarray, reference: LoadReference,
+               external_force: np.ndarray | None = None) -> LoadCommand:
+        """The wrench that tracks ``reference`` (6)-(9). State: world ``position``, Euler
+        ``attitude``, ``velocity``, Euler ``rates``, each ``(3,)``; ``external_force`` ``(3,)``
+        a known force on the load to subtract (feed-forward). Raises ``ModelError`` on bad
+        input, ``GimbalLockError`` at |cos theta| < GIMBAL_TOLERANCE."""
+        if not isinstance(reference, LoadReference):
+            raise ModelError("load_controller.reference", reference, "must be a LoadReference")
+        xi, eta, xi_dot, eta_dot = _states(position, attitude, velocity, rates)
+        # (6), (9): translation
+        e_xi = reference.position - xi
+        v_xi = reference.acceleration + self._kd_p * (reference.velocity - xi_dot) \
+            + self._kp_p * e_xi
+        force = self._mass * v_xi
+        force[2] += self._mass * self._gravity
+        if external_force is not None:
+            force -= finite_array("load_controller.external_force", external_force, (3,))
+        # (6), (9): rotation, angle error wrapped so a 2 pi offset in yaw is no error
+        e_eta = np.remainder(reference.attitude - eta + math.pi, _TWO_PI) - math.pi
+        v_eta = reference.rate_dot + self._kd_a * (reference.rate - eta_dot) + self._kp_a * e_eta
+        tau_b, tau_eta, tau_w = self._torques(eta.tolist(), eta_dot.tolist(), v_eta.tolist())
+        return LoadCommand(force, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta)
+
+    def _torques(self, eta: list[float], eta_dot: list[float],
+                 v: list[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(tau_b, tau_eta, tau_w) for pseudo-control ``v`` (scalar arithmetic: 3-vectors)."""
+        phi, theta, psi = eta
+        fd, td, pd = eta_dot
+        cf, sf = math.cos(phi), math.sin(phi)
+        ct, st = math.cos(theta), math.sin(theta)
+        cp, sp = math.cos(psi), math.sin(psi)
+        if abs(ct) < GIMBAL_TOLERANCE:
+            raise GimbalLockError("load_controller.attitude", np.array(eta),
+                                  "pitch at +-pi/2: the Euler-angle model is singular there")
+        # omega_b = W eta_dot; alpha_b = W v + W_dot eta_dot (NOTES 1, W = R^T Q)
+        w0, w1, w2 = fd - st * pd, cf * td + ct * sf * pd, -sf * td + ct * cf * pd
+        a0 = v[0] - st * v[2] - ct * td * pd
+        a1 = cf * v[1] + ct * sf * v[2] - sf * fd * td + (ct * cf * fd - st * sf * td) * pd
+        a2 = -sf * v[1] + ct * cf * v[2] - cf * fd * td - (st * cf * td + ct * sf * fd) * pd
+        (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = self._inertia
+        h0, h1, h2 = (j00 * w0 + j01 * w1 + j02 * w2, j10 * w0 + j11 * w1 + j12 * w2,
+                      j20 * w0 + j21 * w1 + j22 * w2)
+        # tau_b = J alpha_b + omega x J omega (Newton-Euler; W^T of it is (5) with NOTES 2)
+        t0 = j00 * a0 + j01 * a1 + j02 * a2 + w1 * h2 - w2 * h1
+        t1 = j10 * a0 + j11 * a1 + j12 * a2 + w2 * h0 - w0 * h2
+        t2 = j20 * a0 + j21 * a1 + j22 * a2 + w0 * h1 - w1 * h0
+        # tau_eta = W^T tau_b
+        tau_eta = np.array([t0, cf * t1 - sf * t2, -st * t0 + ct * sf * t1 + ct * cf * t2])
+        # tau_w = R tau_b (= Q^-T tau_eta), R = Rz Ry Rx
+        tau_w = np.array([
+            cp * ct * t0 + (cp * st * sf - sp * cf) * t1 + (cp * st * cf + sp * sf) * t2,
+            sp * ct * t0 + (sp * st * sf + cp * cf) * t1 + (sp * st * cf - cp * sf) * t2,
+            -st * t0 + ct * sf * t1 + ct * cf * t2,
+        ])
+        return np.array([t0, t1, t2]), tau_eta, tau_w
+
+
+def _states(*arrays: object) -> tuple[np.ndarray, ...]:
+    """The four state vectors as float ``(3,)`` arrays; one finiteness test in the fast path."""
+    names = ("position", "attitude", "velocity", "rates")
+    out = tuple(np.asarray(a, dtype=float) for a in arrays)
+    if any(a.shape != (3,) for a in out) or not math.isfinite(
+            sum(float(a.sum()) for a in out)):
+        out = tuple(finite_array(f"load_controller.{name}", a, (3,))
+                    for name, a in zip(names, arrays, strict=True))
+    return out

@@ -1,0 +1,476 @@
+"""The quad-rotor tracking controller (23)-(32) with the corrections of NOTES sections 1, 2 and
+4, augmented by the adaptive element (37)-(38) of ``control.adaptive``; vectorised over the
+``n`` quad-rotors.
+
+Per quad-rotor, errors ``e = reference - actual`` (24) and, for the translation:
+
+    v_xi = xi_r_ddot + k_d e_xi_dot + k_p e_xi - v_a_xi                    (23)-(27), (54)
+    Phi  = m_q (v_xi + g e3) + F_i                                          (28), NOTES 4
+
+``F_i`` is the force the rope applies to the LOAD, so the quad-rotor must also supply it.
+``R(phi_o, theta_o, psi_r) u e3 = Phi`` gives the attitude command and thrust (NOTES 4, the
+replacement of the garbled (29)); (30)-(31) amount to commanding ``eta_cmd = (phi_o,
+theta_o, psi_r)``, which goes through a second-order command filter for ``eta_r`` and its
+first two derivatives. Then the computed-torque attitude loop:
+
+    v_eta   = eta_r_ddot + k_d e_eta_dot + k_p e_eta - v_a_eta              (31), (54)
+    tau_eta = J_eta v_eta + C(eta, eta_dot),  tau_b = W^-T tau_eta         (32), NOTES 1-2
+
+evaluated without a matrix inverse as ``tau_b = J (W v_eta + W_dot eta_dot) + omega x J omega``
+(``W^-T W^T = I``), then the mixer (22) and the rotor-speed saturation. The thrust is
+``u = |Phi|`` as in NOTES 4 (not its projection on the current body axis).
+
+Adaptive element, per channel (``control.adaptive``; defaults ``POSITION_ADAPTIVE``,
+``ATTITUDE_ADAPTIVE`` below): translation inputs ``(xi_r_ddot + v_PD, xi_dot)``, error
+``(e_xi, e_xi_dot)``; rotation inputs ``(eta_r_ddot + v_PD, eta_dot)``, error ``(e_eta,
+e_eta_dot)``. Each sample the outputs come from the weights as they are, then both
+channels take one Euler step of (38) together (``AdaptiveBank``).
+
+Saturation: rotor speeds squared outside ``[0, w_max^2]`` are flagged (``saturated``) and
+resolved with priorities thrust > roll/pitch > yaw (``torque_scale``), not by clipping each
+rotor on its own, which at these rotor sizes would throw away the lift or the tilt for a
+yaw demand (the yaw authority ``D_o / B_o u`` is ~0.7 N m).
+
+The thrust envelope: a thrust vector with ``Phi_z`` below ``min_lift_fraction m_q g`` (in
+particular ``Phi_z <= 0``: the quad-rotor would have to flip) gets ``Phi_z`` raised to that
+floor, and one tilted more than ``max_tilt`` from the vertical gets its horizontal part
+scaled down; both are reported per sample (``QuadCommand.envelope_clamped``) and counted
+(``QuadController.envelope_count``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dynamics.errors import GimbalLockError, ModelError
+from dynamics.quadrotor import Quadrotor
+from dynamics.rotations import GIMBAL_TOLERANCE
+from dynamics.validation import finite_array, positive
+
+from .adaptive import AdaptiveBank, AdaptiveElement, AdaptiveParams
+from .command import CommandFilter, FilteredCommand, FilterSpec
+from .load import gain_vector
+
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class QuadGains:
+    """PD gains of (23)-(31), each a number > 0 or ``(3,)``; the paper's values (Section 7)."""
+
+    kp_position: np.ndarray | float = 16.0
+    kd_position: np.ndarray | float = 4.0
+    kp_attitude: np.ndarray | float = 120.0
+    kd_attitude: np.ndarray | float = 12.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp_position", "kd_position", "kp_attitude", "kd_attitude"):
+            object.__setattr__(self, name, gain_vector(f"quad_gains.{name}", getattr(self, name)))
+
+
+@dataclass(frozen=True)
+class ThrustEnvelope:
+    """Limits on the thrust vector Phi before it becomes an attitude command.
+
+    - ``min_lift_fraction``: floor on ``Phi_z`` as a fraction of the model weight ``m_q g``.
+      0.1 keeps the attitude command defined (``Phi_z <= 0`` means flipping over) while
+      leaving any thrust a normal manoeuvre asks for untouched.
+    - ``max_tilt``: largest angle (rad) between Phi and the vertical. pi/3 (60 deg) keeps the
+      Euler angles far from gimbal lock and needs at most twice the hover thrust to hold
+      altitude (the Section 7 quad-rotors hover at ~27 N of ~80 N).
+    """
+
+    min_lift_fraction: float = 0.1
+    max_tilt: float = math.pi / 3.0
+
+    def __post_init__(self) -> None:
+        frac = positive("envelope.min_lift_fraction", self.min_lift_fraction)
+        tilt = positive("envelope.max_tilt", self.max_tilt)
+        if tilt >= 0.5 * math.pi:
+            raise ModelError("envelope.max_tilt", self.max_tilt, "must be < pi/2")
+        object.__setattr__(self, "min_lift_fraction", frac)
+        object.__setattr__(self, "max_tilt", tilt)
+
+
+DEFAULT_ATTITUDE_FILTER = FilterSpec(frequency=25.0, damping=1.0)
+"""The attitude command filter: critically damped (no overshoot of the commanded tilt), 25
+rad/s, about twice the attitude loop's natural frequency sqrt(120) = 11 rad/s so that it
+adds only 2 zeta / w = 0.08 s of lag to the position loop (4 rad/s) but still smooths the
+attitude command into a twice-differentiable eta_r."""
+
+POSITION_ADAPTIVE = AdaptiveParams(
+    hidden=8, alpha=1.0, gamma_w=2.0, gamma_v=2.0, kappa=4.0,
+    lyapunov_q=(64.0, 64.0, 256.0, 1.0, 1.0, 1.0), input_scales=(5.0, 5.0, 5.0, 2.0, 2.0, 2.0),
+    initial_weight_scale=1.0, seed=0,
+)
+"""Translation channel defaults (gamma_W = gamma_V = 2, kappa = 4 from the paper).
+
+- Inputs q_xi = (xi_r_ddot + v_PD, xi_dot): the pseudo-control before the adaptive term (the
+  paper's q_bar = (v, q) of (58), without v_a so there is no algebraic loop) and the
+  velocity, divided by 5 m/s^2 and 2 m/s (their size on the Section 7 helix with gusts).
+  The error vector is the channel's e = (xi_r - xi, xi_r_dot - xi_dot) (n, 6).
+- hidden = 8: the model errors here (mass, inertia, gusts) are smooth and mostly affine in
+  the inputs; 8 units represent that with room, and cost little.
+- Q = diag(64, 64, 256, 1, 1, 1) (x, y, z errors; then rate errors). Learning integrates
+  r = P_12 e + P_22 e_dot, so near z = 0 it acts like an integral gain K_I ~ gamma c P_12
+  plus an extra stiffness gamma c P_22 that brings no damping (c ~ 1 + n2 / 4 = 3 counts the
+  bias and the hidden units; per axis P_12 = q_e / (2 k_p), P_22 = (q_e / k_p + q_de) /
+  (2 k_d)); the e-modification caps the learnt bias near c P_12 / kappa. Hence q_de = 1,
+  well below q_e / k_p, keeps the stiffening at its minimum. The vertical axis acts through
+  the thrust magnitude, with no lag: q_e = 256 gives K_I ~ 48 /s^3 and a cap ~ 6 m/s^2,
+  three times the 1.96 m/s^2 a 20 % mass error costs. The horizontal axes act through the
+  attitude loop and its command filter (~0.1 s of lag): q_e = 64 (K_I ~ 12 /s^3, cap ~ 1.5
+  m/s^2, ample for the gusts' 1 m/s^2). Measured on the 62.8 s helix with the 0.8 m / 0.7 J
+  mismatch (the scenario of tests/test_control_quad.py): the loop diverged at q_e = 256
+  horizontally; vertically it tracked twice worse at q_e = 1024 and diverged at 2048. Both
+  defaults sit a factor 4 inside those limits.
+"""
+
+ATTITUDE_ADAPTIVE = AdaptiveParams(
+    hidden=8, alpha=1.0, gamma_w=2.0, gamma_v=2.0, kappa=4.0,
+    lyapunov_q=(2400.0, 1.0), input_scales=(20.0, 20.0, 20.0, 1.0, 1.0, 1.0),
+    initial_weight_scale=1.0, seed=1,
+)
+"""Rotation channel defaults. Inputs q_eta = (eta_r_ddot + v_PD, eta_dot) divided by 20
+rad/s^2 and 1 rad/s; error e = (eta_r - eta, eta_r_dot - eta_dot). Q = diag(2400 I, 1 I):
+with k_p = 120, P_12 = 10, K_I ~ 60 /s^3 and a cap c P_12 / kappa ~ 7.5 rad/s^2 (what a 30 %
+inertia error costs at the ~8 rad/s^2 the Section 7 rotors can give). On the helix it does
+little (the attitude errors are small there: the RMS position error changed by < 1 % with it
+off); it stayed stable with a Q 16 times larger and diverged at 64 times. It is on by
+default because the paper has it."""
+
+
+@dataclass(frozen=True, slots=True)
+class QuadCommand:
+    """One sample of the quad-rotor controller, for ``n`` quad-rotors.
+
+    ``rotor_speeds_sq`` (n, 4) saturated squared rotor speeds to apply; ``saturated`` (n, 4)
+    which rotors were clipped; ``thrust`` (n,) the commanded |Phi| (before saturation);
+    ``thrust_vector`` (n, 3) Phi after the envelope; ``attitude_command`` (n, 3) eta_cmd =
+    (phi_o, theta_o, psi_r) before the filter; ``attitude_reference`` (n, 3) the filtered
+    eta_r; ``torque_body`` (n, 3) tau_b before the mixer; ``adaptive_output`` (n, 6) =
+    (v_a_xi, v_a_eta); ``position_error``, ``attitude_error`` (n, 3) = reference - actual;
+    ``envelope_clamped`` (n,) where the thrust envelope changed Phi; ``torque_scale`` (n, 3)
+    the fraction of each ``torque_body`` component the rotors deliver (1 unless
+    saturated); ``v_position``, ``v_attitude`` (n, 3) the pseudo-controls v_xi, v_eta of
+    (26)/(54) (v_a included).
+    """
+
+    rotor_speeds_sq: np.ndarray
+    saturated: np.ndarray
+    thrust: np.ndarray
+    thrust_vector: np.ndarray
+    attitude_command: np.ndarray
+    attitude_reference: np.ndarray
+    torque_body: np.ndarray
+    adaptive_output: np.ndarray
+    position_error: np.ndarray
+    attitude_error: np.ndarray
+    envelope_clamped: np.ndarray
+    torque_scale: np.ndarray
+    v_position: np.ndarray
+    v_attitude: np.ndarray
+
+
+AdaptiveSpec = AdaptiveParams | tuple[AdaptiveParams, AdaptiveParams] | None
+
+
+class QuadController:
+    """(23)-(32) + adaptive element for ``n`` quad-rotors sharing one MODEL ``model``.
+
+    ``dt`` is the control sample time; ``attitude_filter`` a ``FilterSpec`` (or a
+    ``(frequency, damping)`` pair) for eta_r; ``adaptive_params`` one ``AdaptiveParams`` for
+    both channels, a ``(translation, rotation)`` pair, or None for ``(POSITION_ADAPTIVE,
+    ATTITUDE_ADAPTIVE)``; ``envelope`` the thrust limits. Call ``reset`` before the first
+    ``update``.
+    """
+
+    N_INPUTS = 6
+    """Inputs per channel: the channel's pseudo-control without v_a (3) and its rates (3)."""
+
+    def __init__(self, model: Quadrotor, gains: QuadGains | None = None, n: int = 1,
+                 dt: float = 0.02,
+                 attitude_filter: FilterSpec | tuple[float, float] = DEFAULT_ATTITUDE_FILTER,
+                 adaptive_params: AdaptiveSpec = None,
+                 envelope: ThrustEnvelope | None = None):
+        if not isinstance(model, Quadrotor):
+            raise ModelError("quad_controller.model", model, "must be a Quadrotor")
+        gains = QuadGains() if gains is None else gains
+        if not isinstance(gains, QuadGains):
+            raise ModelError("quad_controller.gains", gains, "must be a QuadGains")
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+            raise ModelError("quad_controller.n", n, "must be an integer >= 1")
+        if not isinstance(attitude_filter, FilterSpec):
+            try:
+                attitude_filter = FilterSpec(*attitude_filter)
+            except TypeError as exc:
+                raise ModelError("quad_controller.attitude_filter", attitude_filter,
+                                 "must be a FilterSpec or (frequency, damping)") from exc
+        if adaptive_params is None:
+            adaptive_params = (POSITION_ADAPTIVE, ATTITUDE_ADAPTIVE)
+        elif isinstance(adaptive_params, AdaptiveParams):
+            adaptive_params = (adaptive_params, adaptive_params)
+        if not (isinstance(adaptive_params, tuple) and len(adaptive_params) == 2
+                and all(isinstance(p, AdaptiveParams) for p in adaptive_params)):
+            raise ModelError("quad_controller.adaptive_params", adaptive_params,
+                             "must be AdaptiveParams, a pair of them, or None")
+        envelope = ThrustEnvelope() if envelope is None else envelope
+        if not isinstance(envelope, ThrustEnvelope):
+            raise ModelError("quad_controller.envelope", envelope, "must be a ThrustEnvelope")
+        self.model, self.gains, self.n = model, gains, int(n)
+        self.dt = positive("quad_controller.dt", dt)
+        self.envelope = envelope
+        self.attitude_filter = CommandFilter(attitude_filter.frequency, attitude_filter.damping,
+                                             self.dt, (self.n, 3))
+        self.adaptive_position = AdaptiveElement(
+            adaptive_params[0], gains.kp_position, gains.kd_position, self.n, self.dt,
+            self.N_INPUTS)
+        self.adaptive_attitude = AdaptiveElement(
+            adaptive_params[1], gains.kp_attitude, gains.kd_attitude, self.n, self.dt,
+            self.N_INPUTS)
+        self._mass, self._weight = float(model.mass), float(model.mass * model.gravity)
+        self._inertia_t = model.inertia.T.copy()
+        self._min_lift = envelope.min_lift_fraction * self._weight
+        self._tan_tilt = math.tan(envelope.max_tilt)
+        self._angles = np.empty((self.n, 3))
+        self._W = np.zeros((self.n, 3, 3))
+        self._W[:, 0, 0] = 1.0
+        self._rhs = np.empty((self.n, 3, 2))
+        self._errors = np.empty((2 * self.n, 6))  # rows: translation, then rotation
+        self._e_xi, self._e_eta = self._errors[:self.n], self._errors[self.n:]
+        enabled = [el for el in (self.adaptive_position, self.adaptive_attitude)
+                   if el.params.enabled]
+        self._bank = AdaptiveBank(enabled) if len(enabled) == 2 and \
+            enabled[0].params.hidden == enabled[1].params.hidden else None
+        self._zero3 = np.zeros((self.n, 3))
+        self._zero3.setflags(write=False)
+        # [k_p; k_d] stacked so that [e, e_dot] @ K = k_p e + k_d e_dot, (6, 3) per channel
+        self._pd_xi = np.vstack([np.diag(gains.kp_position), np.diag(gains.kd_position)])
+        self._pd_eta = np.vstack([np.diag(gains.kp_attitude), np.diag(gains.kd_attitude)])
+        # the mixer (22) as a matrix, read off the model's own mixer: w^2 = [u, tau] @ M^T
+        self._mix_t = model.mixer(np.eye(4)[:, 0], np.eye(4)[:, 1:])
+        self._mix_in = np.empty((self.n, 4))
+        self._max_speed_sq = float(model.max_rotor_speed) ** 2
+        self._thrust_share = float(self._mix_t[0, 0])  # w_j^2 per newton of thrust, 1/(4 B)
+        self._ones = np.ones((self.n, 3))
+        self._ones.setflags(write=False)
+        self._ones4 = np.ones(4)
+        self._q_xi = np.empty((self.n, self.N_INPUTS))
+        self._q_eta = np.empty((self.n, self.N_INPUTS))
+        self._ready = False
+        self.envelope_count = np.zeros(self.n, dtype=np.int64)
+
+    # -- state ----------------------------------------------------------------------------
+    def reset(self, position: np.ndarray, attitude: np.ndarray, velocity: np.ndarray,
+              rates: np.ndarray) -> None:
+        """Start at the current state (each ``(n, 3)``): the attitude filter at ``attitude``
+        with ``rates``, the adaptive weights at their seeded initial values, counters zero."""
+        shape = (self.n, 3)
+        finite_array("quad_controller.position", position, shape)
+        finite_array("quad_controller.velocity", velocity, shape)
+        att = finite_array("quad_controller.attitude", attitude, shape)
+        rat = finite_array("quad_controller.rates", rates, shape)
+        self.attitude_filter.reset(att, rat)
+        self.adaptive_position.reset()
+        self.adaptive_attitude.reset()
+        self.envelope_count = np.zeros(self.n, dtype=np.int64)
+        self._ready = True
+
+    # -- one sample -----------------------------------------------------------------------
+    def update(self, position: np.ndarray, attitude: np.ndarray, velocity: np.ndarray,
+               rates: np.ndarray, reference: FilteredCommand, rope_forces: np.ndarray,
+               yaw: np.ndarray | float) -> QuadCommand:
+        """Rotor commands for this sample. State ``position``, Euler ``attitude``,
+        ``velocity``, Euler ``rates`` (each ``(n, 3)``); ``reference`` the filtered position
+        references (value, rate, acceleration ``(n, 3)``); ``rope_forces`` F_i ``(n, 3)``
+        (on the LOAD); ``yaw`` psi_r ``(n,)`` or a scalar."""
+        if not self._ready:
+            raise ModelError("quad_controller.reset", None, "call reset(...) before update")
+        xi, eta, xi_dot, eta_dot, ref_x, ref_v, ref_a, force, yaw = self._inputs(
+            position, attitude, velocity, rates, reference, rope_forces, yaw)
+        angles = self._angles  # (phi, theta, psi_r): one cos and one sin call for all
+        angles[:, :2] = eta[:, :2]
+        angles[:, 2] = yaw
+        cos, sin = np.cos(angles), np.sin(angles)
+        if np.abs(cos[:, 1]).min() < GIMBAL_TOLERANCE:
+            raise GimbalLockError("quad_controller.attitude", eta,
+                                  "pitch at +-pi/2: the Euler-angle model is singular there")
+        # -- translation (23)-(28), NOTES 4 ----------------------------------------------
+        e_xi, q_xi = self._e_xi, self._q_xi
+        np.subtract(ref_x, xi, out=e_xi[:, :3])
+        np.subtract(ref_v, xi_dot, out=e_xi[:, 3:])
+        v_hat = ref_a + e_xi @ self._pd_xi  # xi_r_ddot + k_p e + k_d e_dot
+        q_xi[:, :3] = v_hat
+        q_xi[:, 3:] = xi_dot
+        va_xi = self._adaptive_output(self.adaptive_position, q_xi)
+        v_xi = v_hat - va_xi
+        thrust_vec = self._mass * v_xi + force
+        thrust_vec[:, 2] += self._weight
+        clamped = self._clamp(thrust_vec)
+        # -- attitude command (NOTES 4 replacing (29)), (30)-(31) via the filter -----------
+        cy, sy = cos[:, 2], sin[:, 2]
+        px = cy * thrust_vec[:, 0] + sy * thrust_vec[:, 1]
+        py = sy * thrust_vec[:, 0] - cy * thrust_vec[:, 1]  # minus the P_y of NOTES 4
+        pz = thrust_vec[:, 2]
+        hyp = np.hypot(px, pz)
+        thrust = np.hypot(hyp, py)
+        command = np.empty((self.n, 3))
+        command[:, 0] = np.arctan2(py, hyp)  # |phi_o|, |theta_o| < pi/2 by construction
+        command[:, 1] = np.arctan2(px, pz)
+        held = self.attitude_filter._value[:, 2]  # the yaw, unwrapped next to the filter's
+        command[:, 2] = np.remainder(yaw - held + math.pi, _TWO_PI) + (held - math.pi)
+        eta_r = self.attitude_filter.update(command)
+        # -- attitude loop (31)-(32), NOTES 1-2 -------------------------------------------
+        e_eta, q_eta = self._e_eta, self._q_eta
+        e_eta[:, :3] = np.remainder(eta_r.value - eta + math.pi, _TWO_PI) - math.pi
+        np.subtract(eta_r.rate, eta_dot, out=e_eta[:, 3:])
+        v_hat_eta = eta_r.acceleration + e_eta @ self._pd_eta
+        q_eta[:, :3] = v_hat_eta
+        q_eta[:, 3:] = eta_dot
+        va_eta = self._adaptive_output(self.adaptive_attitude, q_eta)
+        v_eta = v_hat_eta - va_eta
+        torque = self._body_torque(cos, sin, eta_dot, v_eta)
+        # -- adaptation (38): one Euler step of both channels' weights ---------------------
+        if self._bank is not None:
+            self._bank.learn(self._errors)
+        else:
+            for element, errors in ((self.adaptive_position, e_xi),
+                                    (self.adaptive_attitude, e_eta)):
+                if element.params.enabled:
+                    element._learn(errors)
+        # -- mixer (22) and saturation ------------------------------------------------------
+        mix_in = self._mix_in
+        mix_in[:, 0] = thrust
+        mix_in[:, 1:] = torque
+        demanded = mix_in @ self._mix_t
+        saturated = (demanded < 0.0) | (demanded > self._max_speed_sq)
+        speeds_sq, torque_scale = demanded, self._ones
+        if saturated.any():
+            speeds_sq, torque_scale = self._desaturate(thrust, torque)
+        return QuadCommand(
+            rotor_speeds_sq=speeds_sq,
+            saturated=saturated,
+            torque_scale=torque_scale,
+            thrust=thrust,
+            thrust_vector=thrust_vec,
+            attitude_command=command,
+            attitude_reference=eta_r.value,
+            torque_body=torque,
+            adaptive_output=np.concatenate([va_xi, va_eta], axis=1),
+            position_error=e_xi[:, :3].copy(),
+            attitude_error=e_eta[:, :3].copy(),
+            envelope_clamped=clamped,
+            v_position=v_xi,
+            v_attitude=v_eta,
+        )
+
+    def _adaptive_output(self, element: AdaptiveElement, q: np.ndarray) -> np.ndarray:
+        return element._forward(q) if element.params.enabled else self._zero3
+
+    def _desaturate(self, thrust: np.ndarray, torque: np.ndarray) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+        """Squared rotor speeds inside ``[0, w_max^2]`` when the demand ``(n, 4)`` leaves it.
+
+        Priorities: thrust, then roll and pitch, then yaw. The thrust share ``u / (4 B_o)``
+        per rotor is clipped into the interval; the roll-pitch share is scaled by the
+        largest ``s_rp`` in [0, 1] that keeps every rotor inside, then the yaw share by the
+        largest ``s_psi`` in [0, 1] within what is left. Each torque keeps its direction, so
+        the attitude loop slows down instead of the quad-rotor losing its lift or its
+        tilt (yaw authority, ``D_o / B_o`` times the thrust, is the smallest: a yaw demand
+        must not take roll and pitch with it). Returns ``(speeds_sq (n, 4), scale (n, 3)) =
+        (s_rp, s_rp, s_psi)``.
+        """
+        top = self._max_speed_sq
+        speeds = np.clip(thrust * self._thrust_share, 0.0, top)[:, None] * self._ones4
+        scale = np.empty((self.n, 3))
+        for share, cols in ((torque[:, :2] @ self._mix_t[1:3], slice(0, 2)),
+                            (torque[:, 2:] @ self._mix_t[3:], slice(2, 3))):
+            # room of each rotor along its share: up to the top if the share raises it,
+            # down to zero if it lowers it; a zero share gives inf (or 0/0 = NaN, skipped)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                room = np.where(share > 0.0, top - speeds, speeds) / np.abs(share)
+            fit = np.maximum(np.fmin(np.fmin.reduce(room, axis=1), 1.0), 0.0)  # NaN -> 1
+            speeds = np.clip(speeds + fit[:, None] * share, 0.0, top)  # rounding stays in
+            scale[:, cols] = fit[:, None]
+        return speeds, scale
+
+    def _clamp(self, thrust_vec: np.ndarray) -> np.ndarray:
+        """Apply the thrust envelope to Phi ``(n, 3)`` in place; which rows changed ``(n,)``."""
+        vertical = thrust_vec[:, 2]
+        horizontal = np.hypot(thrust_vec[:, 0], thrust_vec[:, 1])
+        clamped = (vertical < self._min_lift) | (horizontal > self._tan_tilt * vertical)
+        if clamped.any():
+            np.maximum(vertical, self._min_lift, out=vertical)
+            limit = self._tan_tilt * vertical
+            scale = np.minimum(1.0, limit / np.maximum(horizontal, 1e-300))
+            thrust_vec[:, :2] *= scale[:, None]
+            self.envelope_count += clamped
+        return clamped
+
+    def _body_torque(self, cos: np.ndarray, sin: np.ndarray, eta_dot: np.ndarray,
+                     v: np.ndarray) -> np.ndarray:
+        """(32) with NOTES 1-2: ``tau_b = W^-T (J_eta v + C) = J (W v + W_dot eta_dot) +
+        omega x J omega`` ``(n, 3)`` for Euler accelerations ``v`` ``(n, 3)``, with ``cos``,
+        ``sin`` of (phi, theta, .) ``(n, 3)``.
+
+        ``W`` (NOTES 1) is filled into a buffer and applied to ``[v, eta_dot]`` in one batched
+        product (giving ``W v`` and ``omega = W eta_dot``); ``W_dot eta_dot`` is written with
+        omega: ``(-c_theta m, phi_dot omega_2 - s_theta s_phi m, -phi_dot omega_1 - s_theta
+        c_phi m)``, ``m = theta_dot psi_dot``.
+        """
+        cf, sf, ct, st = cos[:, 0], sin[:, 0], cos[:, 1], sin[:, 1]
+        w, rhs = self._W, self._rhs
+        w[:, 0, 2] = -st
+        w[:, 1, 1] = cf
+        w[:, 1, 2] = ct * sf
+        w[:, 2, 1] = -sf
+        w[:, 2, 2] = ct * cf
+        rhs[:, :, 0] = v
+        rhs[:, :, 1] = eta_dot
+        prod = w @ rhs
+        alpha, omega = prod[:, :, 0], prod[:, :, 1]
+        fd = eta_dot[:, 0]
+        m = eta_dot[:, 1] * eta_dot[:, 2]
+        stm = st * m
+        alpha[:, 0] -= ct * m
+        alpha[:, 1] += fd * omega[:, 2] - sf * stm
+        alpha[:, 2] -= fd * omega[:, 1] + cf * stm
+        j_omega = omega @ self._inertia_t
+        return alpha @ self._inertia_t + _cross(omega, j_omega)
+
+    def _inputs(self, position, attitude, velocity, rates, reference, rope_forces, yaw):
+        if not isinstance(reference, FilteredCommand):
+            raise ModelError("quad_controller.reference", reference, "must be a FilteredCommand")
+        values = (position, attitude, velocity, rates, reference.value, reference.rate,
+                  reference.acceleration, rope_forces)
+        shape = (self.n, 3)
+        arrays = [v if type(v) is np.ndarray and v.dtype == np.float64
+                  else np.asarray(v, dtype=float) for v in values]
+        yaw_arr = np.asarray(yaw, dtype=float)
+        if yaw_arr.shape != (self.n,):
+            if yaw_arr.shape != ():
+                raise ModelError("quad_controller.yaw", yaw, f"has shape {yaw_arr.shape}, "
+                                 f"expected ({self.n},) or a scalar")
+            yaw_arr = np.full(self.n, float(yaw_arr))
+        if any(a.shape != shape for a in arrays) or not math.isfinite(
+                np.concatenate(arrays).sum() + yaw_arr.sum()):
+            arrays = [finite_array(f"quad_controller.{name}", v, shape)
+                      for name, v in zip(_INPUT_NAMES, values, strict=True)]
+            yaw_arr = finite_array("quad_controller.yaw", yaw_arr, (self.n,))
+        return (*arrays, yaw_arr)
+
+
+_INPUT_NAMES = ("position", "attitude", "velocity", "rates", "reference.value",
+                "reference.rate", "reference.acceleration", "rope_forces")
+_NEXT, _PREV = np.array([1, 2, 0]), np.array([2, 0, 1])  # cyclic index shifts
+_NEXT.setflags(write=False)
+_PREV.setflags(write=False)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of ``(n, 3)`` arrays (``np.cross`` is slow on small arrays)."""
+    return a.take(_NEXT, axis=1) * b.take(_PREV, axis=1) \
+        - a.take(_PREV, axis=1) * b.take(_NEXT, axis=1)
