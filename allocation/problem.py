@@ -7,7 +7,14 @@ such that
     <a_i, F_i>^2 <= |F_i|^2 (|a_i|^2 - r^2),  a_i = R p_i - r_o e3   (11)-(12)
     F_i . e3 >= 0                                                    (13)
     |F_i| <= max_force_i (optional),  F_i = 0 for inactive ropes
-    minimising sum_i |F_i|                                           (14)-(15)
+    minimising sum_i |F_i|  (+ tie_break / 2 sum_i |F_i|^2)          (14)-(15)
+
+The optional ``tie_break`` (1/N, default 0: the paper's program verbatim) adds a small
+strictly convex term. It matters because (14) is DEGENERATE for symmetric layouts: with the
+paper's four corners, any split of the load between the two diagonal pairs costs the same,
+so the optimum is a whole segment, and a solver's answer slides along it as the wrench
+changes (in the closed loop a rope goes slack within seconds). The tie-break picks the
+balanced point of that segment and changes (14) by a second-order amount elsewhere.
 
 (12) says the line through the tie point along ``F_i`` misses the sphere of radius ``r``
 centred ``r_o`` above the load's centre of mass (world vertical). The problem is data: it
@@ -17,6 +24,7 @@ candidate's objective and violations. Allocators (``allocation.base``) solve it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -25,6 +33,7 @@ import numpy as np
 from .errors import AllocationError
 
 E3 = np.array([0.0, 0.0, 1.0])
+_EYE = np.eye(3)
 SLACK_FORCE = 1e-9
 """Newtons under which a rope counts as slack where a direction is needed."""
 
@@ -86,6 +95,9 @@ class AllocationProblem:
         Optional bound on each ``|F_i|`` (N, > 0); ``None`` means unbounded.
     active : None or (n,) bool
         Ropes still in service; inactive ropes must carry exactly zero force.
+    tie_break : float
+        Weight (1/N, >= 0) of ``1/2 sum |F_i|^2`` added to (14); see the module docstring.
+        Allocators whose cost is already strictly convex (``qp``, ``pinv``) ignore it.
     """
 
     tie_points: np.ndarray
@@ -96,6 +108,7 @@ class AllocationProblem:
     sphere_radius: float
     max_force: float | np.ndarray | None = None
     active: np.ndarray | None = None
+    tie_break: float = 0.0
     # derived on construction
     arms: np.ndarray = field(init=False, repr=False)
     """``R p_i`` ``(n, 3)``: world-frame lever arms of the tie points."""
@@ -122,7 +135,10 @@ class AllocationProblem:
         if rot.shape != (3, 3):
             raise AllocationError("rotation", self.rotation, f"has shape {rot.shape}, "
                                   "expected (3, 3)")
-        if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) <= 0:
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rot.tolist()
+        det = (r00 * (r11 * r22 - r12 * r21) - r01 * (r10 * r22 - r12 * r20)
+               + r02 * (r10 * r21 - r11 * r20))
+        if np.abs(rot.T @ rot - _EYE).max() > 1e-6 or det <= 0:
             raise AllocationError("rotation", self.rotation, "is not a proper rotation matrix "
                                   "(R^T R = I, det R = +1)")
         force = _array("force", self.force, 1)
@@ -136,6 +152,9 @@ class AllocationProblem:
             raise AllocationError("sphere_radius", self.sphere_radius, "must be > 0")
         bounds = _bounds(self.max_force, n)
         mask = _mask(self.active, n)
+        tie_break = _scalar("tie_break", self.tie_break)
+        if tie_break < 0:
+            raise AllocationError("tie_break", self.tie_break, "must be >= 0")
 
         arms = pts @ rot.T
         axes = arms - r_o * E3
@@ -157,6 +176,7 @@ class AllocationProblem:
             object.__setattr__(self, name, value)
         object.__setattr__(self, "sphere_height", r_o)
         object.__setattr__(self, "sphere_radius", radius)
+        object.__setattr__(self, "tie_break", tie_break)
 
     # -- sizes and matrices ----------------------------------------------------------------
     @property
@@ -181,15 +201,21 @@ class AllocationProblem:
 
     # -- measuring candidates --------------------------------------------------------------
     def objective(self, forces: np.ndarray) -> float:
-        """``sum_i |F_i|`` (14), N."""
+        """``sum_i |F_i|`` (14), N (without the tie-break: the paper's measure)."""
         forces = self._forces(forces)
         return float(np.sqrt(np.einsum("ij,ij->i", forces, forces)).sum())
+
+    def cost(self, forces: np.ndarray) -> float:
+        """What the exact program minimises: (14) plus ``tie_break / 2 sum |F_i|^2``."""
+        forces = self._forces(forces)
+        sq = np.einsum("ij,ij->i", forces, forces)
+        return float(np.sqrt(sq).sum() + 0.5 * self.tie_break * sq.sum())
 
     def residual(self, forces: np.ndarray) -> np.ndarray:
         """``(sum F_i - f, sum (R p_i) x F_i - tau)`` ``(6,)`` of (10)."""
         forces = self._forces(forces)
         return np.concatenate([forces.sum(axis=0) - self.force,
-                               np.cross(self.arms, forces).sum(axis=0) - self.torque])
+                               cross_rows(self.arms, forces).sum(axis=0) - self.torque])
 
     def sphere_miss(self, forces: np.ndarray) -> np.ndarray:
         """Per-rope perpendicular miss of (12), N ``(n,)``: ``(r/|a|)|F| - |a/|a| x F|``.
@@ -199,7 +225,7 @@ class AllocationProblem:
         forces = self._forces(forces)
         unit = self.axes / self.axis_norms[:, None]
         mags = np.sqrt(np.einsum("ij,ij->i", forces, forces))
-        perp = np.linalg.norm(np.cross(unit, forces), axis=1)
+        perp = np.sqrt(np.einsum("ij,ij->i", *(2 * (cross_rows(unit, forces),))))
         return self.sphere_radius / self.axis_norms * mags - perp
 
     def line_clearance(self, forces: np.ndarray) -> np.ndarray:
@@ -211,7 +237,7 @@ class AllocationProblem:
         mags = np.sqrt(np.einsum("ij,ij->i", forces, forces))
         out = np.full(self.n, np.nan)
         taut = mags > SLACK_FORCE
-        dist = np.linalg.norm(np.cross(self.axes[taut], forces[taut]), axis=1) / mags[taut]
+        dist = np.linalg.norm(cross_rows(self.axes[taut], forces[taut]), axis=1) / mags[taut]
         out[taut] = dist - self.sphere_radius
         return out
 
@@ -256,6 +282,17 @@ class AllocationProblem:
         return arr
 
 
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of ``(n, 3)`` arrays (``np.cross`` costs ~15 us on small ones)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = ay * bz - az * by
+    out[..., 1] = az * bx - ax * bz
+    out[..., 2] = ax * by - ay * bx
+    return out
+
+
 def _array(name: str, value: object, ndim: int) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
@@ -263,7 +300,8 @@ def _array(name: str, value: object, ndim: int) -> np.ndarray:
         raise AllocationError(name, value, "is not numeric") from exc
     if arr.ndim != ndim:
         raise AllocationError(name, value, f"has {arr.ndim} dimensions, expected {ndim}")
-    if not np.all(np.isfinite(arr)):
+    # one reduction in the common case; the exact test only when the sum is not finite
+    if not math.isfinite(float(arr.sum())) and not np.all(np.isfinite(arr)):
         raise AllocationError(name, value, "contains NaN or infinity")
     return arr
 

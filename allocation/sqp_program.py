@@ -49,6 +49,7 @@ class RopeProgram:
         self.mineq = layout.mineq
         self.eps = smoothing
         self.eps2 = smoothing * smoothing
+        self.tie_break = problem.tie_break
         self.full_matrix = equality_blocks(problem.arms[act]).reshape(EQUALITY_ROWS, 3 * k)
         """``A`` ``(6, 3k)`` of (10)."""
         self.full_wrench = problem.wrench
@@ -130,12 +131,14 @@ class RopeProgram:
         sq = (forces * forces).sum(axis=1)
         constraints[:self.meq] = self.matrix @ x - self.wrench  # (10)
         self._inequalities(forces, sq, constraints[self.meq:])
-        return float(np.sqrt(sq + self.eps2).sum())  # (14), smoothed
+        # (14), smoothed, plus the problem's tie-break
+        return float(np.sqrt(sq + self.eps2).sum() + 0.5 * self.tie_break * sq.sum())
 
     def gradient(self, y: np.ndarray, grad: np.ndarray, jacobian: np.ndarray) -> None:
         forces = (self.scale @ y).reshape(self.k, 3)
         sq = (forces * forces).sum(axis=1)
-        grad[:] = self.scale @ (forces / np.sqrt(sq + self.eps2)[:, None]).ravel()
+        grad[:] = self.scale @ (forces * (1.0 / np.sqrt(sq + self.eps2)
+                                           + self.tie_break)[:, None]).ravel()
         jacobian[:] = self.fixed
         self._inequality_jacobian(forces, jacobian, self.meq)
 
@@ -202,7 +205,7 @@ class RopeProgram:
         """
         forces = x.reshape(self.k, 3)
         sq = (forces * forces).sum(axis=1)
-        grad = (forces / np.sqrt(sq + self.eps2)[:, None]).ravel()
+        grad = (forces * (1.0 / np.sqrt(sq + self.eps2) + self.tie_break)[:, None]).ravel()
         rows = np.zeros((self.mineq, self.nv))
         values = np.zeros(self.mineq)
         self._inequalities(forces, sq, values)

@@ -6,6 +6,7 @@ always produces the same kind of message wherever it enters.
 
 from __future__ import annotations
 
+import math
 from typing import TypeVar
 
 import numpy as np
@@ -23,12 +24,13 @@ def finite_array(
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise error(field, value, "is not numeric") from exc
-    if arr.ndim != len(shape) or any(
+    if arr.shape != shape and (arr.ndim != len(shape) or any(
         want is not None and got != want for got, want in zip(arr.shape, shape, strict=True)
-    ):
+    )):
         wanted = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
         raise error(field, value, f"has shape {arr.shape}, expected {wanted}")
-    if not np.all(np.isfinite(arr)):
+    # one reduction in the common case; the exact test only when the sum is not finite
+    if not math.isfinite(float(arr.sum())) and not np.all(np.isfinite(arr)):
         raise error(field, value, "contains NaN or infinity")
     return arr
 

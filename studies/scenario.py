@@ -52,11 +52,13 @@ class QuadSection(Section):
     mass: float = param(2.0, above=0.0, why="paper: m_q = 2 kg")
     inertia: tuple[float, float, float] = param((0.5, 0.5, 0.2), above=0.0,
                                                 why="paper: J_q = diag(0.5, 0.5, 0.2)")
-    arm_length: float = param(0.3, above=0.0, why="not given: 0.3 m, a 2 kg class airframe")
+    arm_length: float = param(
+        0.6, above=0.0, why="not given: 0.6 m, so that the paper's large J_q = 0.5 kg m^2 gets "
+                            "~16 rad/s^2 of roll/pitch authority at hover")
     thrust_factor: float = param(3e-5, above=0.0,
                                  why="not given: B_o = 3e-5 N s^2, hover near 480 rad/s")
-    drag_factor: float = param(7.5e-7, above=0.0,
-                               why="not given: D_o = 7.5e-7 N m s^2, D_o/B_o = 0.025 m")
+    drag_factor: float = param(1.5e-6, above=0.0,
+                               why="not given: D_o = 1.5e-6 N m s^2, D_o/B_o = 0.05 m")
     max_rotor_speed: float = param(816.0, above=0.0,
                                    why="not given: 816 rad/s, max thrust 80 N = 2.9 x (weight "
                                        "+ nominal rope pull)")
@@ -82,6 +84,12 @@ class AllocationSection(Section):
     sphere_radius: float = param(3.5, above=0.0, why="paper: r = 3.5 m")
     max_force: float | None = param(None, above=0.0,
                                     why="not given: ropes unbounded unless a study asks")
+    tie_break: float = param(
+        1e-2, min=0.0,
+        why="not in the paper: (14) is degenerate for the symmetric layout (any split between "
+            "the diagonal pairs costs the same) and the answer slides until a rope goes slack; "
+            "+0.005 sum |F|^2 picks the balanced split, raising (14) by ~4e-6 relative; 0 = "
+            "the paper verbatim")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -178,7 +186,8 @@ class SimulationSection(Section):
                             why="not given: one helix turn, 2 pi / Omega = 62.8 s")
     dt: float = param(0.02, above=0.0, max=0.1,
                       why="not given: 50 Hz control, ZOH lag 0.01 s vs 11 rad/s attitude loop")
-    substeps: int = param(2, min=1, why="not given: RK4 at 100 Hz inside each sample")
+    substeps: int = param(1, min=1, why="not given: one RK4 step per sample (h w = 0.2 for "
+                                         "the 11 rad/s attitude loop); raise for stiff ropes")
     seed: int = param(0, min=0, why="deterministic: seeds the NN initial weights")
     divergence_limit: float = param(100.0, above=0.0,
                                     why="a load error above 100 m means the loop diverged")

@@ -26,9 +26,10 @@ def _args(tie, tie_vel, quad, quad_vel):
                                                                        quad_vel))
 
 
-@given(vectors, directions, st.floats(0.0, REST), velocities, velocities)
+@given(vectors, directions, st.floats(0.0, REST * (1 - 1e-9)), velocities, velocities)
 def test_slack_rope_transmits_nothing(tie, direction, distance, tie_vel, quad_vel):
-    """Closer than the rest length: zero force whatever the velocities (even stretching)."""
+    """Closer than the rest length (by more than rounding of tie + distance * direction):
+    zero force whatever the velocities (even stretching)."""
     rope = ElasticRope(REST, K, C)
     args = _args(tie, tie_vel, tie + distance * direction, quad_vel)
     assert rope.tension(*args)[0] == 0.0

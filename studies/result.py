@@ -1,0 +1,212 @@
+"""What a simulation returns: ``SimulationResult`` (time series, summary metrics, files).
+
+The loop records into ``SimulationLog``'s preallocated arrays (no I/O and no DataFrame in
+the time-step loop); ``SimulationLog.frame()`` turns them into the tidy ``timeseries`` table
+once at the end. Column names (quad-rotors and ropes numbered from 1, as the paper's p_1..p_n):
+
+- ``t``; load state ``load_x, load_y, load_z, load_phi, load_theta, load_psi`` and velocities
+  ``load_vx, ..., load_dphi, ...``; its reference ``ref_x, ..., ref_psi``; errors
+  ``load_pos_err`` (m) and ``load_att_err`` (rad), norms;
+- the wrench asked of the ropes ``wrench_fx .. wrench_fz, wrench_tx .. wrench_tz`` (world);
+- per quad-rotor i: ``q{i}_x .. q{i}_psi`` and velocities, ``q{i}_ref_x ..`` (the filtered
+  reference it tracks), ``q{i}_rope_x ..`` (the raw (16) point), ``q{i}_err`` (m, to its
+  reference), ``q{i}_geom_err`` (m, to the (16) point), rotor speeds ``q{i}_w1 .. q{i}_w4``
+  (rad/s), ``q{i}_sat`` (rotors saturated), adaptive weight norms ``q{i}_Wxi``, ``q{i}_Weta``;
+- per rope i: allocated force ``F{i}_x .. F{i}_z`` and ``F{i}`` (N), applied force
+  ``T{i}_x .. T{i}_z`` and ``T{i}`` (N), ``active{i}`` (counted on by the allocator);
+- the allocator: ``alloc_status``, ``alloc_iterations``, ``alloc_time`` (s), ``alloc_objective``
+  (N), ``alloc_equality`` and ``alloc_sphere`` violations; ``control_time``, ``dynamics_time``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .files import write_csv, write_json, write_text
+
+AXES = ("x", "y", "z")
+ANGLES = ("phi", "theta", "psi")
+
+
+class SimulationLog:
+    """Preallocated per-sample records of one run of ``steps`` samples with ``n`` agents."""
+
+    def __init__(self, steps: int, n: int, hidden: int):
+        self.steps, self.n, self.count = steps, n, 0
+        z = np.zeros
+        self.t = z(steps)
+        self.load = z((steps, 12))
+        self.load_ref = z((steps, 6))
+        self.wrench = z((steps, 6))
+        self.quads = z((steps, n, 12))
+        self.quad_ref = z((steps, n, 3))
+        self.rope_point = z((steps, n, 3))
+        self.allocated = z((steps, n, 3))
+        self.applied = z((steps, n, 3))
+        self.active = np.ones((steps, n), dtype=bool)
+        self.rotor = z((steps, n, 4))
+        self.saturated = np.zeros((steps, n), dtype=np.int8)
+        self.w_norm = z((steps, n, 2))
+        self.w_first = z((steps, 2, hidden + 1, 3))
+        """Output-layer weights W_xi, W_eta of quad-rotor 1 (Fig. 5, 6 of the paper)."""
+        self.status = np.empty(steps, dtype=object)
+        self.iterations = np.zeros(steps, dtype=np.int32)
+        self.objective = z(steps)
+        self.equality = z(steps)
+        self.sphere = z(steps)
+        self.alloc_time = z(steps)
+        self.control_time = z(steps)
+        self.dynamics_time = z(steps)
+
+    def trim(self) -> None:
+        """Drop the rows never reached (after a divergence)."""
+        k = self.count
+        for name, value in vars(self).items():
+            if isinstance(value, np.ndarray) and value.shape[:1] == (self.steps,):
+                setattr(self, name, value[:k])
+        self.steps = k
+
+    def frame(self) -> pd.DataFrame:
+        """The tidy time-series table described in the module docstring."""
+        k = self.count
+        cols: dict[str, Any] = {"t": self.t[:k]}
+        load = self.load[:k]
+        for j, name in enumerate(AXES + ANGLES):
+            cols[f"load_{name}"] = load[:, j]
+        for j, name in enumerate(("vx", "vy", "vz", "dphi", "dtheta", "dpsi")):
+            cols[f"load_{name}"] = load[:, 6 + j]
+        for j, name in enumerate(AXES + ANGLES):
+            cols[f"ref_{name}"] = self.load_ref[:k, j]
+        cols["load_pos_err"] = np.linalg.norm(self.load_ref[:k, :3] - load[:, :3], axis=1)
+        cols["load_att_err"] = np.linalg.norm(self.load_ref[:k, 3:] - load[:, 3:6], axis=1)
+        for j, name in enumerate(("fx", "fy", "fz", "tx", "ty", "tz")):
+            cols[f"wrench_{name}"] = self.wrench[:k, j]
+        for i in range(self.n):
+            q = self.quads[:k, i]
+            tag = f"q{i + 1}"
+            for j, name in enumerate(AXES + ANGLES):
+                cols[f"{tag}_{name}"] = q[:, j]
+            for j, name in enumerate(("vx", "vy", "vz", "dphi", "dtheta", "dpsi")):
+                cols[f"{tag}_{name}"] = q[:, 6 + j]
+            for j, name in enumerate(AXES):
+                cols[f"{tag}_ref_{name}"] = self.quad_ref[:k, i, j]
+            for j, name in enumerate(AXES):
+                cols[f"{tag}_rope_{name}"] = self.rope_point[:k, i, j]
+            cols[f"{tag}_err"] = np.linalg.norm(self.quad_ref[:k, i] - q[:, :3], axis=1)
+            cols[f"{tag}_geom_err"] = np.linalg.norm(self.rope_point[:k, i] - q[:, :3], axis=1)
+            for j in range(4):
+                cols[f"{tag}_w{j + 1}"] = self.rotor[:k, i, j]
+            cols[f"{tag}_sat"] = self.saturated[:k, i]
+            cols[f"{tag}_Wxi"] = self.w_norm[:k, i, 0]
+            cols[f"{tag}_Weta"] = self.w_norm[:k, i, 1]
+        for i in range(self.n):
+            for j, name in enumerate(AXES):
+                cols[f"F{i + 1}_{name}"] = self.allocated[:k, i, j]
+            cols[f"F{i + 1}"] = np.linalg.norm(self.allocated[:k, i], axis=1)
+            for j, name in enumerate(AXES):
+                cols[f"T{i + 1}_{name}"] = self.applied[:k, i, j]
+            cols[f"T{i + 1}"] = np.linalg.norm(self.applied[:k, i], axis=1)
+            cols[f"active{i + 1}"] = self.active[:k, i]
+        cols["alloc_status"] = self.status[:k].astype(str)
+        cols["alloc_iterations"] = self.iterations[:k]
+        cols["alloc_time"] = self.alloc_time[:k]
+        cols["alloc_objective"] = self.objective[:k]
+        cols["alloc_equality"] = self.equality[:k]
+        cols["alloc_sphere"] = self.sphere[:k]
+        cols["control_time"] = self.control_time[:k]
+        cols["dynamics_time"] = self.dynamics_time[:k]
+        return pd.DataFrame(cols)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """One closed-loop run: ``timeseries`` (DataFrame), ``summary`` (metric -> value),
+    the scenario (as a dict) and allocator label, ``weights`` (quad-rotor 1's output-layer
+    weights over time, ``(k, 2, n2 + 1, 3)``), and ``error`` (None, or why it stopped)."""
+
+    scenario: dict[str, Any]
+    allocator: str
+    timeseries: pd.DataFrame
+    summary: dict[str, Any]
+    weights: np.ndarray
+    wall_time: float
+    error: str | None = None
+
+    @property
+    def completed(self) -> bool:
+        return self.error is None
+
+    def to_csv(self, folder: str | os.PathLike[str]) -> Path:
+        """Write ``timeseries.csv``, ``summary.json`` and ``scenario.toml`` into ``folder``
+        (atomically, file by file); returns the folder."""
+        import tomli_w
+
+        out = Path(folder)
+        out.mkdir(parents=True, exist_ok=True)
+        write_csv(out / "timeseries.csv", self.timeseries)
+        write_json(out / "summary.json", {"allocator": self.allocator, "error": self.error,
+                                          **self.summary})
+        write_text(out / "scenario.toml", tomli_w.dumps(self.scenario))
+        return out
+
+
+def summarize(log: SimulationLog, duration: float, wall_time: float, ideal: bool,
+              tie_count: int) -> dict[str, Any]:
+    """The run's metrics (see ``SimulationResult``). Errors are norms in m and rad."""
+    k = log.count
+    if k == 0:
+        return {"samples": 0}
+    pos_err = np.linalg.norm(log.load_ref[:k, :3] - log.load[:k, :3], axis=1)
+    att_err = np.linalg.norm(log.load_ref[:k, 3:] - log.load[:k, 3:6], axis=1)
+    quad_err = np.linalg.norm(log.quad_ref[:k] - log.quads[:k, :, :3], axis=2)
+    geom_err = np.linalg.norm(log.rope_point[:k] - log.quads[:k, :, :3], axis=2)
+    applied = np.linalg.norm(log.applied[:k], axis=2)
+    pos = log.quads[:k, :, :3]
+    n = log.n
+    if n > 1:
+        iu = np.triu_indices(n, 1)
+        diff = pos[:, iu[0]] - pos[:, iu[1]]
+        min_sep = float(np.linalg.norm(diff, axis=2).min())
+    else:
+        min_sep = float("nan")
+    status = log.status[:k].astype(str)
+    failures = int(np.sum((status != "optimal") & (status != "inaccurate")))
+    return {
+        "samples": int(k),
+        "simulated_time": float(log.t[k - 1] + (log.t[1] - log.t[0] if k > 1 else 0.0)),
+        "load_pos_rms": _rms(pos_err),
+        "load_pos_max": float(pos_err.max()),
+        "load_att_rms": _rms(att_err),
+        "load_att_max": float(att_err.max()),
+        "quad_track_rms": _rms(quad_err.ravel()),
+        "quad_track_max": float(quad_err.max()),
+        "rope_force_min": float(applied.min()),
+        "rope_force_max": float(applied.max()),
+        "quad_separation_min": min_sep,
+        "rope_geometry_rms": _rms(geom_err.ravel()) if ideal else float("nan"),
+        "rope_geometry_max": float(geom_err.max()) if ideal else float("nan"),
+        "alloc_failures": failures,
+        "alloc_inaccurate": int(np.sum(status == "inaccurate")),
+        "alloc_max_equality": float(log.equality[:k].max()),
+        "alloc_max_sphere": float(log.sphere[:k].max()),
+        "solve_time_median": float(np.median(log.alloc_time[:k])),
+        "solve_time_p95": float(np.quantile(log.alloc_time[:k], 0.95)),
+        "saturated_samples": int(np.sum(log.saturated[:k] > 0)),
+        "adaptive_w_max": float(log.w_norm[:k].max()),
+        "time_allocation": float(log.alloc_time[:k].sum()),
+        "time_control": float(log.control_time[:k].sum()),
+        "time_dynamics": float(log.dynamics_time[:k].sum()),
+        "wall_time": float(wall_time),
+        "realtime_factor": float(duration / wall_time) if wall_time > 0 else float("inf"),
+        "n_agents": int(tie_count),
+    }
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(values)))) if values.size else float("nan")
