@@ -143,17 +143,61 @@ class SimulationResult:
         return self.error is None
 
     def to_csv(self, folder: str | os.PathLike[str]) -> Path:
-        """Write ``timeseries.csv``, ``summary.json`` and ``scenario.toml`` into ``folder``
-        (atomically, file by file); returns the folder."""
+        """Write ``timeseries.csv``, ``summary.json``, ``scenario.toml`` and
+        ``adaptive_weights.csv`` into ``folder`` (atomically, file by file); returns it.
+        ``SimulationResult.load(folder)`` reads them back (figures need no re-simulation)."""
         import tomli_w
 
         out = Path(folder)
         out.mkdir(parents=True, exist_ok=True)
         write_csv(out / "timeseries.csv", self.timeseries)
+        write_csv(out / "adaptive_weights.csv", weights_frame(self.timeseries.t, self.weights))
         write_json(out / "summary.json", {"allocator": self.allocator, "error": self.error,
-                                          **self.summary})
+                                          "wall_time": self.wall_time, **self.summary})
         write_text(out / "scenario.toml", tomli_w.dumps(self.scenario))
         return out
+
+    @classmethod
+    def load(cls, folder: str | os.PathLike[str]) -> SimulationResult:
+        """Read a folder written by ``to_csv``."""
+        import json
+        import tomllib
+
+        src = Path(folder)
+        ts = pd.read_csv(src / "timeseries.csv")
+        summary = json.loads((src / "summary.json").read_text())
+        scenario = tomllib.loads((src / "scenario.toml").read_text())
+        weights = np.zeros((len(ts), 2, 1, 3))
+        wpath = src / "adaptive_weights.csv"
+        if wpath.exists():
+            weights = weights_array(pd.read_csv(wpath))
+        allocator = summary.pop("allocator", "")
+        error = summary.pop("error", None)
+        wall = float(summary.get("wall_time", float("nan")))
+        return cls(scenario, allocator, ts, summary, weights, wall, error)
+
+
+def weights_frame(t: pd.Series | np.ndarray, weights: np.ndarray) -> pd.DataFrame:
+    """``(k, 2, n2 + 1, 3)`` weights as a tidy table: ``t``, ``Wxi_{row}_{col}``,
+    ``Weta_{row}_{col}`` (row 0 is the bias)."""
+    k, _, rows, cols = weights.shape
+    data: dict[str, Any] = {"t": np.asarray(t)[:k]}
+    for c, name in enumerate(("Wxi", "Weta")):
+        for r in range(rows):
+            for j in range(cols):
+                data[f"{name}_{r}_{j}"] = weights[:, c, r, j]
+    return pd.DataFrame(data)
+
+
+def weights_array(frame: pd.DataFrame) -> np.ndarray:
+    """Inverse of ``weights_frame``."""
+    rows = 1 + max(int(c.split("_")[1]) for c in frame.columns if c.startswith("Wxi_"))
+    out = np.zeros((len(frame), 2, rows, 3))
+    for c, name in enumerate(("Wxi", "Weta")):
+        for r in range(rows):
+            for j in range(3):
+                out[:, c, r, j] = frame[f"{name}_{r}_{j}"].to_numpy()
+    return out
 
 
 def summarize(log: SimulationLog, duration: float, wall_time: float, ideal: bool,
