@@ -179,3 +179,17 @@ def thrust_attitude(thrust_vector: np.ndarray, yaw: np.ndarray | float) -> tuple
     theta = np.arctan2(px, pz)
     phi = np.arctan2(-py, np.hypot(px, pz))
     return np.stack([phi, theta, yaw], axis=-1), np.linalg.norm(phi_vec, axis=-1)
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` row by row, with broadcasting (``(3,)`` against ``(n, 3)`` works);
+    ``np.cross`` costs ~15 us on small arrays, this ~3 us."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = ay * bz - az * by
+    out[..., 1] = az * bx - ax * bz
+    out[..., 2] = ax * by - ay * bx
+    return out

@@ -116,11 +116,14 @@ class WindSection(Section):
 @dataclasses.dataclass(frozen=True)
 class LoadControlSection(Section):
     SECTION = "load_control"
-    kp_position: float = param(4.0, above=0.0,
-                               why="not given: w_n = 2 rad/s, half the quads' 4 rad/s")
-    kd_position: float = param(4.0, above=0.0, why="not given: critically damped")
-    kp_attitude: float = param(4.0, above=0.0, why="not given: w_n = 2 rad/s")
-    kd_attitude: float = param(4.0, above=0.0, why="not given: critically damped")
+    kp_position: float = param(
+        1.0, above=0.0, why="not given: w_n = 1 rad/s, a quarter of the quads' 4 rad/s: with "
+                            "elastic ropes the wrench is realised through the quads' motion, and "
+                            "w_n = 2 diverged within 10 s at any stiffness (ideal ropes would take "
+                            "more); gust error <= rho / (m k_p) = 0.67 m per axis")
+    kd_position: float = param(2.0, above=0.0, why="not given: critically damped")
+    kp_attitude: float = param(1.0, above=0.0, why="not given: w_n = 1 rad/s, as above")
+    kd_attitude: float = param(2.0, above=0.0, why="not given: critically damped")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,6 +133,14 @@ class QuadControlSection(Section):
     kd_position: float = param(4.0, above=0.0, why="paper: k_d_xi = 4")
     kp_attitude: float = param(120.0, above=0.0, why="paper: k_p_eta = 120")
     kd_attitude: float = param(12.0, above=0.0, why="paper: k_d_eta = 12")
+    rope_feedforward: Literal["allocated", "measured"] = param(
+        "allocated", why="(28) adds the rope force F_i to the thrust: 'allocated' is the "
+                         "paper's F_i; 'measured' the tension the rope pulls with (a load "
+                         "cell), the same for ideal ropes, less stable with stiff elastic ones")
+    reference_frame: Literal["load", "world"] = param(
+        "load", why="not given: filter the rope vectors of (16) in the load's frame and add "
+                    "the load's rigid motion exactly (no lag on the helix); 'world' filters "
+                    "the (16) points themselves (lags 2 zeta/w: 0.25 s)")
     reference_filter_frequency: float = param(
         8.0, above=0.0, why="not given: command filter on (16) at 8 rad/s, twice the position "
                             "loop's 4 rad/s")

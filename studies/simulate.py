@@ -24,10 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from allocation import AllocationProblem, Allocator, make_allocator
+from allocation import AllocationError, AllocationProblem, Allocator, make_allocator
 from control import (
     AdaptiveParams,
     CommandGenerator,
+    FilteredCommand,
     FilterSpec,
     Helix,
     LoadController,
@@ -35,11 +36,18 @@ from control import (
     QuadController,
     QuadGains,
 )
+from control.load_frame import LoadFrameCommandGenerator
 from dynamics.errors import ModelError
 from dynamics.quadrotor import Quadrotor
 from dynamics.rigid_body import RigidBody
 from dynamics.ropes import ElasticRope, IdealRope
-from dynamics.rotations import rotation, thrust_attitude, world_rate_map
+from dynamics.rotations import (
+    cross_rows,
+    rotation,
+    thrust_attitude,
+    world_rate_map,
+    world_rate_map_dot,
+)
 from dynamics.system import CoupledSystem, PlantInput
 from dynamics.wind import GaussianGust
 
@@ -57,7 +65,7 @@ class ClosedLoop:
     scenario: Scenario
     plant: CoupledSystem
     load_controller: LoadController
-    generator: CommandGenerator
+    generator: CommandGenerator | LoadFrameCommandGenerator
     quad_controller: QuadController
     trajectory: Helix
     rope: IdealRope | ElasticRope
@@ -88,10 +96,13 @@ class ClosedLoop:
         load_controller = LoadController(load_model, LoadGains(
             lc.kp_position, lc.kd_position, lc.kp_attitude, lc.kd_attitude))
         qc = s.quad_control
-        generator = CommandGenerator(
-            tie, rope.length_for_tension(np.zeros(n)),
-            FilterSpec(qc.reference_filter_frequency, qc.reference_filter_damping),
-            s.simulation.dt)
+        spec = FilterSpec(qc.reference_filter_frequency, qc.reference_filter_damping)
+        if qc.reference_frame == "load":
+            generator: CommandGenerator | LoadFrameCommandGenerator = \
+                LoadFrameCommandGenerator(tie, spec, s.simulation.dt)
+        else:
+            generator = CommandGenerator(tie, rope.length_for_tension(np.zeros(n)), spec,
+                                         s.simulation.dt)
         quad_controller = QuadController(
             quad_model,
             QuadGains(qc.kp_position, qc.kd_position, qc.kp_attitude, qc.kd_attitude),
@@ -165,6 +176,8 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
     alloc = scenario.allocation
     tie, ideal = loop.tie_points, scenario.rope.model == "ideal"
     yaw = np.full(n, scenario.quad_control.yaw)
+    measured = scenario.quad_control.rope_feedforward == "measured"
+    idle = np.zeros((n, 4))
     every = max(1, steps // 100)
     error: str | None = None
     start = time.perf_counter()
@@ -193,25 +206,26 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
                 last_good = forces
             else:
                 forces = last_good if active is None else last_good * active[:, None]
-            loop.generator.lengths[:] = loop.rope.length_for_tension(
-                np.linalg.norm(forces, axis=1))
-            points = loop.generator.references(load[0:3], rot, forces)  # (16)
-            refs = loop.generator.filter.update(points)
+            refs, points = _references(loop, load, rot, cmd, forces)
+            transmitted = forces if motor is None else forces * motor[:, None]
+            if ideal:
+                applied = transmitted if intact is None else transmitted * intact[:, None]
+            else:
+                applied = loop.plant.rope_forces(x, PlantInput(idle, None, intact, motor))
+            feedforward = applied if measured else forces
             qcmd = loop.quad_controller.update(quads[:, 0:3], quads[:, 3:6], quads[:, 6:9],
-                                               quads[:, 9:12], refs, forces, yaw)
+                                               quads[:, 9:12], refs, feedforward, yaw)
             c1 = time.perf_counter()
-            transmitted = forces
-            if ideal and motor is not None:
-                transmitted = forces * motor[:, None]
             u = PlantInput(qcmd.rotor_speeds_sq, transmitted if ideal else None, intact, motor)
-            applied = loop.plant.rope_forces(x, u)
             _record(log, k, t, x, ref, cmd, forces, applied, refs.value, points, loop, qcmd, result,
                     active, a1 - a0, (a0 - c0) + (c1 - a1))
             d0 = time.perf_counter()
             x = loop.plant.step(t, x, dt, u, substeps)
             log.dynamics_time[k] = time.perf_counter() - d0
             log.count = k + 1
-        except (ModelError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        except (ModelError, AllocationError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            # the state left the models' domain (the allocation's too: a tie point inside the
+            # sphere means the load tilted past what (12) can describe)
             error = f"t = {t:.3f} s: {exc}"
             log.count = max(log.count, k)
             break
@@ -227,6 +241,24 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
     if error is not None:
         raise DivergenceError(f"{scenario.name} with {solver.label} diverged at {error}", res)
     return res
+
+
+def _references(loop: ClosedLoop, load: np.ndarray, rot: np.ndarray, cmd,
+                forces: np.ndarray) -> tuple[FilteredCommand, np.ndarray]:
+    """The command generator C: filtered quad references and the raw (16) points."""
+    lengths = loop.rope.length_for_tension(np.linalg.norm(forces, axis=1))
+    gen = loop.generator
+    if isinstance(gen, LoadFrameCommandGenerator):
+        eta, eta_dot = load[3:6], load[9:12]
+        q = world_rate_map(eta)
+        omega = q @ eta_dot
+        alpha = q @ cmd.v_attitude + world_rate_map_dot(eta, eta_dot) @ eta_dot
+        # the heading frame turns at the world yaw rate omega_z (= psi' only when level)
+        return gen.update(load[0:3], load[6:9], rot, omega[2], omega, cmd.v_position,
+                          alpha[2], alpha, forces, lengths)
+    gen.lengths[:] = lengths
+    points = gen.references(load[0:3], rot, forces)  # (16)
+    return gen.filter.update(points), points
 
 
 def _initial_state(loop: ClosedLoop, solver: Allocator) -> tuple[np.ndarray, np.ndarray]:
@@ -248,17 +280,23 @@ def _initial_state(loop: ClosedLoop, solver: Allocator) -> tuple[np.ndarray, np.
                             f"({result.status}: {result.message})")
     forces = np.array(result.forces)
     lengths = loop.rope.length_for_tension(np.linalg.norm(forces, axis=1))
-    loop.generator.lengths[:] = lengths
-    loop.generator.reset(ref.position, rot, forces)
-    points = loop.generator.references(ref.position, rot, forces)
     omega = world_rate_map(ref.attitude) @ ref.rate
-    velocities = ref.velocity + np.cross(omega, points - ref.position)
-    # start the filter in its steady state on this ramp (it lags 2 zeta / w behind), and the
-    # quad-rotors on the filtered reference, so that nothing jumps at t = 0
-    points = points - loop.generator.filter.spec.lag * velocities
-    loop.generator.filter.reset(points, velocities)
+    gen = loop.generator
+    if isinstance(gen, LoadFrameCommandGenerator):
+        gen.reset(ref.attitude[2], forces, lengths)
+        points = gen.points(ref.position, rot, ref.attitude[2], gen.filter.value)
+        velocities = ref.velocity + cross_rows(omega, points - ref.position)
+    else:
+        gen.lengths[:] = lengths
+        gen.reset(ref.position, rot, forces)
+        points = gen.references(ref.position, rot, forces)
+        velocities = ref.velocity + cross_rows(omega, points - ref.position)
+        # start the filter in its steady state on this ramp (it lags 2 zeta / w behind), and
+        # the quad-rotors on the filtered reference, so that nothing jumps at t = 0
+        points = points - gen.filter.spec.lag * velocities
+        gen.filter.reset(points, velocities)
     q = loop.quad_model
-    accel = ref.acceleration + np.cross(omega, np.cross(omega, points - ref.position))
+    accel = ref.acceleration + cross_rows(omega, cross_rows(omega, points - ref.position))
     thrust_vec = q.mass * (accel + q.gravity * E3) + forces
     attitudes, _ = thrust_attitude(thrust_vec, s.quad_control.yaw)
     rates = np.zeros((n, 3))

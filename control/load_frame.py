@@ -1,0 +1,107 @@
+"""The command generator C with the rope vectors filtered in the load's HEADING frame.
+
+(16) puts quad-rotor i at ``xi + R p_i + l_i F_i / |F_i|``. Filtering that whole world point
+(``CommandGenerator``) makes the reference lag the load's motion by ``2 zeta / w`` seconds:
+on the Section 7 helix that is 0.25 s at 0.9 m/s, which ideal ropes shrug off but which
+changes an elastic rope's stretch, hence its tension, by several newtons.
+
+Here the rope vector ``l_i F_i / |F_i|`` is written in the heading frame ``H = Rz(psi)`` of
+the load (world axes turned by its yaw): ``h_i = l_i H^T F_i / |F_i|`` is constant in
+steady flight along the helix (the ropes turn with the load's yaw) and changes only when the
+allocation does, so only ``h_i`` goes through the command filter. The load's own motion is
+added exactly from its measured state and commanded accelerations (roll and pitch do NOT
+swing the ropes: the allocation's directions are world directions):
+
+    xi_r   = xi + R p + H h_f
+    xi_r'  = xi' + w x (R p) + psi' e3 x (H h_f) + H h_f'
+    xi_r'' = a + alpha x (R p) + w x (w x R p) + psi'' e3 x (H h_f)
+             + psi'^2 e3 x (e3 x H h_f) + 2 psi' e3 x (H h_f') + H h_f''
+
+with ``w``, ``alpha`` the load's world angular velocity and acceleration and ``a`` its
+acceleration (the load controller's pseudo-controls (9) give the commanded ones).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dynamics.errors import ModelError
+from dynamics.rotations import E3, cross_rows
+from dynamics.validation import finite_array, non_negative
+
+from .command import DEFAULT_SLACK_FORCE, CommandFilter, FilteredCommand, FilterSpec
+
+
+def heading(yaw: float) -> np.ndarray:
+    """``Rz(yaw)`` ``(3, 3)``: world axes turned by the load's yaw."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class LoadFrameCommandGenerator:
+    """C of Figure 2 for ``tie_points`` ``(n, 3)`` (body frame); ``spec`` filters the
+    heading-frame rope vectors at sample time ``dt``. Call ``reset`` before ``update``."""
+
+    def __init__(self, tie_points: np.ndarray, spec: FilterSpec, dt: float,
+                 slack_force: float = DEFAULT_SLACK_FORCE):
+        self.tie_points = finite_array("tie_points", tie_points, (None, 3)).copy()
+        self.n = self.tie_points.shape[0]
+        self.slack_force = non_negative("slack_force", slack_force)
+        self.filter = CommandFilter(spec.frequency, spec.damping, dt, (self.n, 3))
+        self._directions = np.tile(E3, (self.n, 1))  # heading frame, unit
+
+    def rope_vectors(self, yaw: float, forces: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+        """Heading-frame rope vectors ``h_i = l_i H^T F_i / |F_i|`` ``(n, 3)``; a slack rope
+        (``|F_i| < slack_force``) keeps its previous direction."""
+        local = forces @ heading(yaw)  # rows H^T F_i
+        mags = np.sqrt(np.einsum("ij,ij->i", local, local))
+        taut = mags >= max(self.slack_force, 1e-300)
+        self._directions = np.where(taut[:, None], local / np.where(taut, mags, 1.0)[:, None],
+                                    self._directions)
+        lengths = np.asarray(lengths, dtype=float)
+        if lengths.shape != (self.n,) or np.any(lengths <= 0):
+            raise ModelError("lengths", lengths, f"must be {self.n} lengths > 0")
+        return lengths[:, None] * self._directions
+
+    def reset(self, yaw: float, forces: np.ndarray, lengths: np.ndarray) -> None:
+        """Start the filter at rest on the rope vectors of ``forces`` ``(n, 3)``."""
+        self._directions = np.tile(E3, (self.n, 1))
+        self.filter.reset(self.rope_vectors(yaw, forces, lengths))
+
+    def points(self, position: np.ndarray, rotation: np.ndarray, yaw: float,
+               vectors: np.ndarray) -> np.ndarray:
+        """World points ``xi + R p_i + H h_i`` ``(n, 3)`` for heading vectors ``h`` ``(n, 3)``."""
+        return position + self.tie_points @ rotation.T + vectors @ heading(yaw).T
+
+    def update(self, position: np.ndarray, velocity: np.ndarray, rotation: np.ndarray,
+               yaw_rate: float, omega: np.ndarray, acceleration: np.ndarray,
+               yaw_acceleration: float, angular_acceleration: np.ndarray,
+               forces: np.ndarray, lengths: np.ndarray) -> tuple[FilteredCommand, np.ndarray]:
+        """The quad-rotor references and their two derivatives (world, each ``(n, 3)``), and
+        the raw (16) points ``(n, 3)``.
+
+        Load state: ``position``, ``velocity`` ``(3,)``, body-to-world ``rotation``
+        ``(3, 3)`` (its yaw is read from it), ``yaw_rate``, world angular velocity ``omega``
+        ``(3,)``; commanded ``acceleration``, ``yaw_acceleration`` and world
+        ``angular_acceleration``; rope ``forces`` on the load ``(n, 3)``, ``lengths`` ``(n,)``.
+        """
+        yaw = math.atan2(rotation[1, 0], rotation[0, 0])
+        head = heading(yaw)
+        raw = self.rope_vectors(yaw, forces, lengths)
+        h = self.filter.update(raw)
+        arm = self.tie_points @ rotation.T  # R p (n, 3)
+        rope = h.value @ head.T  # H h_f
+        rope_rate = h.rate @ head.T  # H h_f'
+        spin = cross_rows(omega, arm)
+        turn = yaw_rate * cross_rows(E3, rope)
+        ref_position = position + arm + rope
+        ref_velocity = velocity + spin + turn + rope_rate
+        ref_acceleration = (acceleration + cross_rows(angular_acceleration, arm)
+                            + cross_rows(omega, spin) + yaw_acceleration * cross_rows(E3, rope)
+                            + yaw_rate * cross_rows(E3, turn)
+                            + 2.0 * yaw_rate * cross_rows(E3, rope_rate)
+                            + h.acceleration @ head.T)
+        return (FilteredCommand(ref_position, ref_velocity, ref_acceleration),
+                position + arm + raw @ head.T)
