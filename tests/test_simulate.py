@@ -1,0 +1,147 @@
+"""The closed loop of Figure 2 (studies.simulate) on the paper's Section 7 maneuver.
+
+Bound on the load position error (ideal ropes, exact load model): the load receives the
+allocated forces, so ``m xi_ddot = f + gust - m g e3`` with ``f = m (v_xi + g e3)`` met to the
+allocator's tolerance, and each axis of ``e = xi_r - xi`` obeys
+``e'' + k_d e' + k_p e = -gust_axis / m``. With the scenario's critically damped gains the
+impulse response ``h(t) = t exp(-w t)`` (``w^2 = k_p``) is non-negative, so
+``|e_axis| <= ||h||_1 max|gust_axis| / m = rho / (m k_p)`` (the loop starts on the reference).
+With rho = 2 N, m = 3 kg, k_p = 1 that is 0.667 m; the test allows 2 % for the zero-order
+hold at 50 Hz.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from allocation import AllocationStatus, Allocator, Outcome
+from studies.compare import DEFAULT_ALLOCATORS
+from studies.errors import DivergenceError, ScenarioError
+from studies.scenario import Scenario
+from studies.simulate import simulate
+
+PAPER = Scenario.paper()
+TIMING = ("alloc_time", "control_time", "dynamics_time")
+
+
+@pytest.fixture(scope="module")
+def paper_runs():
+    """The full 62.8 s paper maneuver once per allocator (shared by the tests below)."""
+    return {spec: simulate(PAPER, spec) for spec in DEFAULT_ALLOCATORS}
+
+
+def _gust_bound(scenario: Scenario) -> float:
+    return max(scenario.wind.amplitude) / (scenario.load.mass * scenario.load_control.kp_position)
+
+
+@pytest.mark.parametrize("spec", DEFAULT_ALLOCATORS)
+def test_paper_maneuver_keeps_every_allocator_inside_the_derived_bounds(paper_runs, spec):
+    result = paper_runs[spec]
+    ts = result.timeseries
+    n = PAPER.n
+    assert result.completed, result.error
+    assert len(ts) == round(PAPER.simulation.duration / PAPER.simulation.dt)
+    # rope forces point upward (13) at every sample, for every rope
+    fz = ts[[f"F{i}_z" for i in range(1, n + 1)]].to_numpy()
+    assert fz.min() >= -1e-6
+    # the equality (10) holds at every sample (OSQP to its own tolerance)
+    tol = 1e-4 if spec.startswith("qp:backend=osqp") else 1e-6
+    assert ts.alloc_equality.max() <= tol
+    assert (ts.alloc_status.isin(["optimal", "inaccurate"])).all()
+    # load position error per axis within rho / (m k_p), see the module docstring
+    for axis in "xyz":
+        err = (ts[f"ref_{axis}"] - ts[f"load_{axis}"]).abs().max()
+        assert err <= 1.02 * _gust_bound(PAPER), (axis, err)
+    # adaptive weights stay bounded and finite
+    weights = ts[[c for c in ts.columns if c.endswith(("_Wxi", "_Weta"))]].to_numpy()
+    assert np.isfinite(weights).all() and weights.max() < 5.0
+
+
+def test_bound_is_nearly_reached_so_it_is_not_vacuous(paper_runs):
+    ts = paper_runs["sqp"].timeseries
+    worst = max((ts[f"ref_{a}"] - ts[f"load_{a}"]).abs().max() for a in "xyz")
+    assert worst > 0.5 * _gust_bound(PAPER)
+
+
+def test_adaptive_element_cuts_quad_tracking_error_under_model_mismatch():
+    """Controller model: 0.8 x the quad-rotors' mass, 0.7 x their inertia; gusts on; same
+    seed. Switching the SHL-NN on must lower the quads' RMS tracking error by >= 30 %."""
+    mismatch = PAPER.with_values({"model.quad_mass": 0.8, "model.quad_inertia": 0.7,
+                                  "simulation.duration": 45.0})
+    on = simulate(mismatch, "qp:backend=daqp").summary["quad_track_rms"]
+    off = simulate(mismatch.with_values({"adaptive.enabled": False}),
+                   "qp:backend=daqp").summary["quad_track_rms"]
+    assert on <= 0.7 * off, (on, off)
+
+
+def test_elastic_soft_ropes_keep_the_load_on_track_and_the_ropes_taut():
+    soft = PAPER.with_values({"rope.model": "elastic", "rope.stiffness": 20.0,
+                              "rope.damping": 4.4})
+    result = simulate(soft, "sqp")
+    s = result.summary
+    assert result.completed
+    assert s["load_pos_max"] <= 1.2 * _gust_bound(soft)
+    assert s["load_att_max"] < 0.1
+    assert s["rope_force_min"] > 5.0  # never slack
+    ts = result.timeseries
+    # at t = 0 the quads sit where the rope pulls exactly the allocated force
+    first = ts.iloc[0]
+    for i in range(1, soft.n + 1):
+        assert first[f"T{i}"] == pytest.approx(first[f"F{i}"], rel=1e-9)
+
+
+def test_same_scenario_and_seed_give_identical_results():
+    short = PAPER.with_values({"simulation.duration": 4.0, "model.quad_mass": 0.9})
+    a = simulate(short, "sqp").timeseries.drop(columns=list(TIMING))
+    b = simulate(short, "sqp").timeseries.drop(columns=list(TIMING))
+    assert a.equals(b)
+    c = simulate(short.with_values({"simulation.seed": 7}), "sqp").timeseries
+    assert not a.equals(c.drop(columns=list(TIMING)))  # the seed reaches the NN weights
+
+
+class _FailsAt(Allocator):
+    """A stub allocator: the pseudo-inverse, except that it fails on chosen samples."""
+
+    name = "stub"
+    constraint_set = "equality"
+
+    def __init__(self, failing: set[int]):
+        super().__init__()
+        self.failing, self.calls = failing, 0
+
+    def _solve(self, problem):
+        self.calls += 1
+        if self.calls - 1 in self.failing:
+            return Outcome(None, AllocationStatus.FAILED, 0, "stub failure")
+        forces = np.linalg.lstsq(problem.equality_matrix, problem.wrench, rcond=None)[0]
+        return Outcome(forces.reshape(problem.n, 3), AllocationStatus.OPTIMAL, 1)
+
+
+def test_a_failed_allocation_holds_the_last_good_forces_and_is_recorded():
+    short = PAPER.with_values({"simulation.duration": 1.0})
+    result = simulate(short, _FailsAt({10, 11, 12}))  # call 0 is the initial state's
+    ts = result.timeseries
+    failed = ts.index[ts.alloc_status == "failed"].tolist()
+    assert failed == [9, 10, 11]
+    forces = ts[[f"F{i}_{a}" for i in range(1, 5) for a in "xyz"]].to_numpy()
+    for k in failed:
+        np.testing.assert_array_equal(forces[k], forces[8])
+    assert result.summary["alloc_failures"] == 3
+    assert np.isfinite(forces).all()
+
+
+def test_a_diverging_run_raises_and_keeps_what_it_computed():
+    storm = PAPER.with_values({"wind.amplitude": (400.0, 400.0, 400.0),
+                               "wind.centre": (1.0, 1.0, 1.0), "simulation.duration": 5.0})
+    with pytest.raises(DivergenceError) as info:
+        simulate(storm, "qp:backend=daqp")
+    partial = info.value.partial
+    assert partial is not None and not partial.completed
+    assert 0 < len(partial.timeseries) < 250
+    assert "t = " in partial.error
+
+
+def test_bad_allocator_argument_raises_a_scenario_error():
+    with pytest.raises(ScenarioError, match="allocator"):
+        simulate(PAPER, 42)  # type: ignore[arg-type]
