@@ -346,3 +346,39 @@ def _mask(active: object, n: int) -> np.ndarray:
 
 def _max0(values: np.ndarray) -> float:
     return float(max(0.0, values.max())) if values.size else 0.0
+
+
+def batch_violations(tie_points: np.ndarray, rotations: np.ndarray, forces: np.ndarray,
+                     wrenches: np.ndarray, sphere_height: float, sphere_radius: float,
+                     active: np.ndarray | None = None,
+                     max_force: float | np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """``AllocationProblem.violations`` for ``k`` samples at once (e.g. a logged run).
+
+    ``tie_points`` ``(n, 3)``, ``rotations`` ``(k, 3, 3)``, ``forces`` ``(k, n, 3)``,
+    ``wrenches`` ``(k, 6)``, ``active`` ``(k, n)`` bool. Returns ``{"equality", "sphere",
+    "upward", "bound", "inactive"}``, each ``(k,)``, with the meanings of ``Violations``.
+    """
+    tie = np.asarray(tie_points, dtype=float)
+    k, n = forces.shape[0], tie.shape[0]
+    mask = np.ones((k, n), dtype=bool) if active is None else np.asarray(active, dtype=bool)
+    bounds = _bounds(max_force, n)
+    arms = np.einsum("kij,nj->kni", rotations, tie)  # R p_i (k, n, 3)
+    axes = arms.copy()
+    axes[..., 2] -= sphere_height
+    norms = np.linalg.norm(axes, axis=2)
+    mags = np.linalg.norm(forces, axis=2)
+    residual = np.concatenate([forces.sum(axis=1) - wrenches[:, :3],
+                               cross_rows(arms, forces).sum(axis=1) - wrenches[:, 3:]], axis=1)
+    perp = np.linalg.norm(cross_rows(axes / norms[..., None], forces), axis=2)
+    miss = sphere_radius / norms * mags - perp
+
+    def worst(values: np.ndarray, where: np.ndarray) -> np.ndarray:
+        return np.maximum(np.where(where, values, 0.0).max(axis=1, initial=0.0), 0.0)
+
+    return {
+        "equality": np.abs(residual).max(axis=1),
+        "sphere": worst(miss, mask),
+        "upward": worst(-forces[..., 2], mask),
+        "bound": worst(mags - bounds, mask),
+        "inactive": worst(mags, ~mask),
+    }

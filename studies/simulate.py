@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from allocation import AllocationError, AllocationProblem, Allocator, make_allocator
+from allocation.problem import batch_violations
 from control import (
     AdaptiveParams,
     CommandGenerator,
@@ -233,6 +234,7 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
             progress(k + 1, steps)
     wall = time.perf_counter() - start
     log.trim()
+    _violations(log, scenario)
     simulated = log.count * dt
     summary = summarize(log, simulated, wall, ideal, n)
     weights = log.w_first
@@ -306,6 +308,17 @@ def _initial_state(loop: ClosedLoop, solver: Allocator) -> tuple[np.ndarray, np.
     return x, forces
 
 
+def _violations(log: SimulationLog, scenario: Scenario) -> None:
+    """Violations of (10)-(13) of the forces the loop used, for every sample at once (after
+    the loop, so that measuring costs the time-step loop nothing)."""
+    a = scenario.allocation
+    v = batch_violations(np.array(scenario.load.tie_points), rotation(log.load[:, 3:6]),
+                         log.allocated, log.wrench, a.sphere_height, a.sphere_radius,
+                         log.active, a.max_force)
+    log.equality[:] = v["equality"]
+    log.sphere[:] = v["sphere"]
+
+
 def _record(log: SimulationLog, k: int, t: float, x: np.ndarray, ref, cmd, forces, applied,
             quad_ref, rope_point, loop: ClosedLoop, qcmd, result, active, alloc_time: float,
             control_time: float) -> None:
@@ -333,9 +346,6 @@ def _record(log: SimulationLog, k: int, t: float, x: np.ndarray, ref, cmd, force
     log.status[k] = str(result.status)
     log.iterations[k] = result.iterations
     log.objective[k] = result.objective
-    v = result.violations
-    log.equality[k] = v.equality
-    log.sphere[k] = v.sphere
     log.alloc_time[k] = alloc_time
     log.control_time[k] = control_time
 
