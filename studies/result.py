@@ -221,6 +221,7 @@ def summarize(log: SimulationLog, duration: float, wall_time: float, ideal: bool
         min_sep = float("nan")
     status = log.status[:k].astype(str)
     failures = int(np.sum((status != "optimal") & (status != "inaccurate")))
+    ill_posed = int(np.sum(status == "ill-posed"))
     return {
         "samples": int(k),
         "simulated_time": float(log.t[k - 1] + (log.t[1] - log.t[0] if k > 1 else 0.0)),
@@ -237,6 +238,7 @@ def summarize(log: SimulationLog, duration: float, wall_time: float, ideal: bool
         "rope_geometry_max": float(geom_err.max()) if ideal else float("nan"),
         "alloc_failures": failures,
         "alloc_inaccurate": int(np.sum(status == "inaccurate")),
+        "alloc_ill_posed": ill_posed,
         "alloc_max_equality": float(log.equality[:k].max()),
         "alloc_max_sphere": float(log.sphere[:k].max()),
         "solve_time_median": float(np.median(log.alloc_time[:k])),

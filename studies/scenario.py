@@ -18,8 +18,10 @@ import tomllib
 from collections.abc import Mapping
 from typing import Any, Literal
 
+import numpy as np
 import tomli_w
 
+from . import layouts
 from .errors import ScenarioError
 from .files import write_text
 from .params import Section, param
@@ -38,12 +40,26 @@ class LoadSection(Section):
         (1.0, 2.0, 4.0), above=0.0,
         why="paper: J = diag(1, 2, 4); breaks the triangle inequality (NOTES 6), so the models "
             "warn; BOX_INERTIA is a physical alternative")
+    layout: Literal["points", "rectangle", "ellipse"] = param(
+        "points", why="'points': the tie_points below; 'rectangle' / 'ellipse': count points "
+                      "on a size[0] x size[1] rectangle or ellipse at height (redundancy studies)")
     tie_points: tuple[tuple[float, float, float], ...] = param(
         PAPER_TIE_POINTS, why="paper: p1..p4 in body coordinates (m)")
+    count: int = param(4, min=1, why="ropes of a 'rectangle' or 'ellipse' layout")
+    size: tuple[float, float] = param((4.0, 2.0), above=0.0,
+                                      why="the paper's 4 m x 2 m tie-point rectangle")
+    height: float = param(0.2, why="paper: tie points 0.2 m above the centre of mass")
 
     def validate(self) -> None:
         if len(self.tie_points) < 1:
             raise ScenarioError("load.tie_points", self.tie_points, "needs at least one point")
+
+    def tie_point_array(self) -> np.ndarray:
+        """The tie points ``(n, 3)`` in body coordinates, from ``layout``."""
+        if self.layout == "points":
+            return np.array(self.tie_points, dtype=float)
+        make = layouts.rectangle if self.layout == "rectangle" else layouts.ellipse
+        return make(self.count, self.size[0], self.size[1], self.height)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,7 +99,13 @@ class AllocationSection(Section):
     sphere_height: float = param(4.0, why="paper: r_o = 4 m")
     sphere_radius: float = param(3.5, above=0.0, why="paper: r = 3.5 m")
     max_force: float | None = param(None, above=0.0,
-                                    why="not given: ropes unbounded unless a study asks")
+                                    why="not given: ropes unbounded unless a study asks; "
+                                        "overrides force_limit")
+    force_limit: Literal["none", "thrust"] = param(
+        "none", why="'thrust': each rope's bound follows from its quad-rotor's thrust margin, "
+                    "(1 - thrust_reserve) max_thrust - m_q g (the quad must still lift itself)")
+    thrust_reserve: float = param(0.3, min=0.0, max=0.95,
+                                  why="fraction of max thrust kept for attitude control")
     tie_break: float = param(
         1e-2, min=0.0,
         why="not in the paper: (14) is degenerate for the symmetric layout (any split between "
@@ -234,7 +256,7 @@ class Scenario(Section):
     failures: tuple[FailureEvent, ...] = param((), why="none in the paper")
 
     def validate(self) -> None:
-        n = len(self.load.tie_points)
+        n = self.n
         for i, event in enumerate(self.failures):
             if event.agent >= n:
                 raise ScenarioError(f"failures[{i}].agent", event.agent,
@@ -246,7 +268,22 @@ class Scenario(Section):
     @property
     def n(self) -> int:
         """Number of quad-rotors (one per tie point)."""
-        return len(self.load.tie_points)
+        return int(self.load.tie_point_array().shape[0])
+
+    def rope_force_bound(self) -> float | None:
+        """The bound on every ``|F_i|`` (N) the allocation uses, or ``None``: ``max_force``
+        when given, else ``(1 - thrust_reserve) 4 B_o w_max^2 - m_q g`` with
+        ``force_limit = "thrust"``."""
+        a = self.allocation
+        if a.max_force is not None or a.force_limit == "none":
+            return a.max_force
+        q = self.quad
+        max_thrust = 4.0 * q.thrust_factor * q.max_rotor_speed**2
+        bound = (1.0 - a.thrust_reserve) * max_thrust - q.mass * 9.81
+        if bound <= 0:
+            raise ScenarioError("allocation.thrust_reserve", a.thrust_reserve,
+                                f"leaves no thrust for a rope ({bound:.3g} N)")
+        return bound
 
     # -- constructors -----------------------------------------------------------------------
     @classmethod

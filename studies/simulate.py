@@ -76,7 +76,7 @@ class ClosedLoop:
     @classmethod
     def build(cls, scenario: Scenario) -> ClosedLoop:
         s = scenario
-        tie = np.array(s.load.tie_points, dtype=float)
+        tie = s.load.tie_point_array()
         n = tie.shape[0]
         load = RigidBody(s.load.mass, np.diag(s.load.inertia), name="load")
         quad = _quad(s, 1.0, 1.0, "quad")
@@ -176,6 +176,7 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
     last_good = forces.copy()
     alloc = scenario.allocation
     tie, ideal = loop.tie_points, scenario.rope.model == "ideal"
+    bound = scenario.rope_force_bound()
     yaw = np.full(n, scenario.quad_control.yaw)
     measured = scenario.quad_control.rope_feedforward == "measured"
     idle = np.zeros((n, 4))
@@ -197,10 +198,16 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
             cmd = loop.load_controller.wrench(load[0:3], load[3:6], load[6:9], load[9:12], ref)
             a0 = time.perf_counter()
             rot = rotation(load[3:6])
-            problem = AllocationProblem(tie, rot, cmd.force, cmd.torque, alloc.sphere_height,
-                                        alloc.sphere_radius, alloc.max_force, active,
-                                        alloc.tie_break)
-            result = solver.solve(problem)
+            try:
+                problem = AllocationProblem(tie, rot, cmd.force, cmd.torque,
+                                            alloc.sphere_height, alloc.sphere_radius, bound,
+                                            active, alloc.tie_break)
+            except AllocationError as exc:
+                # the load tilted so far that a tie point entered the sphere: (12) has no
+                # meaning there; record it as a status and fly on the last good forces
+                result = IllPosed(str(exc))
+            else:
+                result = solver.solve(problem)
             a1 = time.perf_counter()
             if result.found:
                 forces = result.forces
@@ -224,9 +231,7 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
             x = loop.plant.step(t, x, dt, u, substeps)
             log.dynamics_time[k] = time.perf_counter() - d0
             log.count = k + 1
-        except (ModelError, AllocationError, FloatingPointError, np.linalg.LinAlgError) as exc:
-            # the state left the models' domain (the allocation's too: a tie point inside the
-            # sphere means the load tilted past what (12) can describe)
+        except (ModelError, FloatingPointError, np.linalg.LinAlgError) as exc:
             error = f"t = {t:.3f} s: {exc}"
             log.count = max(log.count, k)
             break
@@ -243,6 +248,17 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
     if error is not None:
         raise DivergenceError(f"{scenario.name} with {solver.label} diverged at {error}", res)
     return res
+
+
+@dataclass(frozen=True)
+class IllPosed:
+    """What the loop records for a sample whose allocation problem could not be formed."""
+
+    message: str
+    status: str = "ill-posed"
+    found: bool = False
+    iterations: int = 0
+    objective: float = float("nan")
 
 
 def _references(loop: ClosedLoop, load: np.ndarray, rot: np.ndarray, cmd,
@@ -275,7 +291,7 @@ def _initial_state(loop: ClosedLoop, solver: Allocator) -> tuple[np.ndarray, np.
     _, _, active = failure_masks(s, 0.0)
     problem = AllocationProblem(loop.tie_points, rot, cmd.force, cmd.torque,
                                 s.allocation.sphere_height, s.allocation.sphere_radius,
-                                s.allocation.max_force, active, s.allocation.tie_break)
+                                s.rope_force_bound(), active, s.allocation.tie_break)
     result = solver.solve(problem)
     if not result.found:
         raise ScenarioError("scenario", s.name, "the first sample's wrench has no allocation "
@@ -312,9 +328,9 @@ def _violations(log: SimulationLog, scenario: Scenario) -> None:
     """Violations of (10)-(13) of the forces the loop used, for every sample at once (after
     the loop, so that measuring costs the time-step loop nothing)."""
     a = scenario.allocation
-    v = batch_violations(np.array(scenario.load.tie_points), rotation(log.load[:, 3:6]),
+    v = batch_violations(scenario.load.tie_point_array(), rotation(log.load[:, 3:6]),
                          log.allocated, log.wrench, a.sphere_height, a.sphere_radius,
-                         log.active, a.max_force)
+                         log.active, scenario.rope_force_bound())
     log.equality[:] = v["equality"]
     log.sphere[:] = v["sphere"]
 
