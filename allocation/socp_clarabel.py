@@ -1,0 +1,268 @@
+"""The ``socp`` allocator's "clarabel" backend: Clarabel's own API, set up once per size.
+
+Variables ``x = (t_1, ..., t_n, F_1, ..., F_n)`` ``(4n,)``; Clarabel's form is
+``min q.x  s.t.  b - A x in K``:
+
+    rows 0..5          ZeroCone(6)        E F = (f, tau)                              (10)
+    rows 6..6+n        Nonnegative(n)     F_iz >= 0                                   (13)
+    rows ..+n          Nonnegative(n)     g_i t_i <= u_i  (the bound on |F_i|)
+    then n x SOC(4)                       |F_i| <= t_i  (epigraph of (14))
+    then n x SOC(3)                       G_i F_i + h_i in SOC(3)  (inner approx. of (12))
+    objective          q = (1, 0)         sum_i t_i                                   (14)
+                       P = diag(0, w I)   + w/2 sum_i |F_i|^2 (the problem's tie-break)
+
+The sparsity pattern depends only on ``n``: inactive ropes zero their coefficients (and
+get vacuous rows, see ``socp_data.SampleData``), unbounded ropes get the vacuous row
+``0 t_i <= 1``, and both cone kinds fill the same ``3 x 3`` blocks. The solver is built on
+the first sample of a size (``setups`` counts it); every later sample of that size writes
+the numbers into a preallocated value vector, permutes it into CSC order through a
+precomputed index array and calls ``solver.update(A=nzval, b=b)``.
+
+The variable order, the row order and the explicit zeros are those cvxpy's canonicalisation
+produces for the ``socp_cvxpy`` program (``t`` first, as the objective names it first; a
+dense ``6 x 3`` equality block per rope), so both backends hand Clarabel the same data and
+agree even where the optimum is not unique (a symmetric hover has a segment of optimal
+forces, and an interior-point method stops somewhere inside it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from .socp_data import SampleData
+
+
+@dataclass(frozen=True)
+class BackendAnswer:
+    """One solve: ``forces`` ``(n, 3)`` or ``None``, the solver's ``status`` text,
+    ``iterations`` (both attempts) and the optimal value ``cost`` (``sum t_i``, NaN if none);
+    ``retried_after``: the first attempt's status when it was retried (``RETRY_ON``)."""
+
+    forces: np.ndarray | None
+    status: str
+    iterations: int
+    cost: float
+    retried_after: str | None = None
+
+
+RETRY_ON = frozenset({"AlmostSolved", "AlmostPrimalInfeasible", "InsufficientProgress",
+                      "NumericalError"})
+"""First-attempt statuses that earn one retry with ``RETRY_SETTINGS``."""
+
+RETRY_SETTINGS: Mapping[str, object] = MappingProxyType(
+    {"iterative_refinement_enable": True, "static_regularization_constant": 1e-7})
+"""Iterative refinement back on, and more regularisation. About 1 % of the linearised passes
+of a slowly varying sequence stall near the optimum (``AlmostSolved``) with the lean
+``solver_settings``; every stall we collected was solved by this retry."""
+
+
+def _equality_maps() -> tuple[np.ndarray, np.ndarray]:
+    """``_TORQUE`` ``(3, 18)`` and ``_FORCE`` ``(18,)``: one rope's ``6 x 3`` block of (10),
+    flattened as ``[k, j]`` (force component ``k``, row ``j``), is
+    ``arm @ _TORQUE + _FORCE``: rows 0-2 the identity, rows 3-5 ``[arm]_x`` (arm x F)."""
+    torque = np.zeros((3, 3, 6))
+    force = np.zeros((3, 6))
+    for k in range(3):
+        force[k, k] = 1.0
+        for j in range(3):
+            # d(arm x F)_j / dF_k = sum_l eps_jlk arm_l
+            for m in range(3):
+                eps = np.linalg.det(np.eye(3)[[j, m, k]])
+                torque[m, k, 3 + j] = eps
+    return torque.reshape(3, 18), force.ravel()
+
+
+_TORQUE, _FORCE = _equality_maps()
+_TORQUE.setflags(write=False)
+_FORCE.setflags(write=False)
+
+
+def solver_settings(tolerance: float, max_iterations: int) -> dict[str, object]:
+    """Clarabel's settings for both backends (the cvxpy one passes them as solver options).
+
+    Chosen on 2000-sample slowly varying sequences (n = 4 ... 32) and random problems:
+
+    - ``presolve_enable`` off and ``input_sparse_dropzeros`` off: data updates need both;
+    - ``equilibrate_enable`` off: the data come scaled to order one
+      (``socp_data.SampleData.scale``), and an equilibration computed at set-up goes stale
+      under updates (with it, 1-7 % of linearised passes stalled at ``AlmostSolved``);
+    - ``iterative_refinement_enable`` off: a third of Clarabel's time on these small KKT
+      systems; the ~1 % of linearised passes that then stall are retried with it on
+      (``RETRY_SETTINGS``);
+    - ``max_step_fraction`` 0.95 (default 0.99): fewer iterations here (9.5 instead of 12
+      for n = 4) and fewer stalls;
+    - one thread: the problems are tiny, and the loop runs beside other work.
+    """
+    return {
+        "verbose": False,
+        "presolve_enable": False,
+        "input_sparse_dropzeros": False,
+        "equilibrate_enable": False,
+        "tol_feas": tolerance,
+        "tol_gap_abs": tolerance,
+        "tol_gap_rel": tolerance,
+        "max_iter": max_iterations,
+        "max_threads": 1,
+        "max_step_fraction": 0.95,
+        "iterative_refinement_enable": False,
+        # Clarabel's default, named so that a retry's value never persists (cvxpy merges
+        # solver options into the settings of the solver it keeps)
+        "static_regularization_constant": 1e-8,
+    }
+
+
+class _Layout:
+    """The fixed sparsity pattern for ``n`` ropes and the index arrays into ``nzval``.
+
+    The value vector is assembled block by block in "triplet order" (the order the blocks
+    are listed below); ``order`` maps triplet order to CSC order.
+    """
+
+    def __init__(self, n: int):
+        self.n = n
+        ropes = np.arange(n)
+        tcol = ropes  # (n,) column of t_i
+        fcol = n + 3 * ropes[:, None] + np.arange(3)[None, :]  # (n, 3) column of F_ik
+        up0, bnd0 = 6, 6 + n
+        epi0 = 6 + 2 * n
+        cone0 = epi0 + 4 * n
+        self.m = cone0 + 3 * n
+        rows, cols = [], []
+        # (10): a dense 6 x 3 block per rope (as cvxpy's parametrised matrix has it), entry
+        # (k, j) = row j of (f, tau) against F_ik
+        kk, jj = np.meshgrid(np.arange(3), np.arange(6), indexing="ij")
+        rows.append(np.tile(jj.ravel(), n))
+        cols.append((n + 3 * ropes[:, None] + kk.ravel()[None, :]).ravel())
+        # (13) F_iz >= 0
+        rows.append(up0 + ropes)
+        cols.append(fcol[:, 2])
+        # bound rows on t_i
+        rows.append(bnd0 + ropes)
+        cols.append(tcol)
+        # epigraph SOC(4): (t_i, F_i)
+        rows.append(epi0 + 4 * ropes)
+        cols.append(tcol)
+        rows.append((epi0 + 4 * ropes[:, None] + 1 + np.arange(3)[None, :]).ravel())
+        cols.append(fcol.ravel())
+        # approximation SOC(3): dense 3 x 3 block per rope, entry (j, k) -> row j, column k
+        jj, kk = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
+        rows.append((cone0 + 3 * ropes[:, None, None] + jj[None]).ravel())
+        cols.append((n + 3 * ropes[:, None, None] + kk[None]).ravel())
+        sizes = [len(r) for r in rows]
+        self.slices = {}
+        start = 0
+        for name, size in zip(("equality", "up", "bound", "epi_t", "epi_f", "cone"),
+                              sizes, strict=True):
+            self.slices[name] = slice(start, start + size)
+            start += size
+        self.nnz = start
+        rows_all = np.concatenate(rows)
+        cols_all = np.concatenate(cols)
+        self.order = np.lexsort((rows_all, cols_all))
+        self.indices = rows_all[self.order].astype(np.int64)
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(cols_all, minlength=4 * n))])
+        # the value buffer in triplet order, constant blocks filled once
+        self.values = np.zeros(self.nnz)
+        self.values[self.slices["epi_t"]] = -1.0
+        self.values[self.slices["epi_f"]] = -1.0
+        self.b = np.zeros(self.m)
+        self.b_wrench = slice(0, 6)
+        self.b_up = slice(up0, up0 + n)
+        self.b_bound = slice(bnd0, bnd0 + n)
+        self.b_cone = slice(cone0, cone0 + 3 * n)
+        self.q = np.concatenate([np.ones(n), np.zeros(3 * n)])
+        self.cones = ([clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(2 * n)]
+                      + [clarabel.SecondOrderConeT(4) for _ in range(n)]
+                      + [clarabel.SecondOrderConeT(3) for _ in range(n)])
+
+    def fill(self, data: SampleData) -> tuple[np.ndarray, np.ndarray]:
+        """``nzval`` ``(nnz,)`` in CSC order and ``b`` ``(m,)`` for ``data``."""
+        v, s = self.values, self.slices
+        col = data.columns
+        v[s["equality"]] = ((data.arms * col[:, None]) @ _TORQUE
+                            + col[:, None] * _FORCE).ravel()
+        v[s["up"]] = -col
+        v[s["bound"]] = data.bound_gain
+        v[s["cone"]] = -data.rows.gains.ravel()
+        b = self.b
+        b[self.b_wrench] = data.wrench
+        b[self.b_up] = data.upward_value
+        b[self.b_bound] = data.bound_value
+        b[self.b_cone] = data.rows.offsets.ravel()
+        return v[self.order], b
+
+    def matrix(self, nzval: np.ndarray) -> sp.csc_matrix:
+        return sp.csc_matrix((nzval, self.indices, self.indptr), shape=(self.m, 4 * self.n))
+
+
+class ClarabelBackend:
+    """Clarabel's ``DefaultSolver`` kept between samples of the same size.
+
+    ``setups`` counts how many times a solver was built (once per size change or reset).
+    """
+
+    name = "clarabel"
+
+    def __init__(self, tolerance: float, max_iterations: int):
+        self.tolerance = tolerance
+        self.max_iterations = max_iterations
+        self.setups = 0
+        self._layout: _Layout | None = None
+        self._solver: clarabel.DefaultSolver | None = None
+        self._quadratic = 0.0
+
+    def settings(self, retry: bool = False) -> clarabel.DefaultSettings:
+        settings = clarabel.DefaultSettings()
+        values = solver_settings(self.tolerance, self.max_iterations)
+        if retry:
+            values.update(RETRY_SETTINGS)
+        for key, value in values.items():
+            setattr(settings, key, value)
+        return settings
+
+    def reset(self) -> None:
+        self._layout = None
+        self._solver = None
+
+    def solve(self, data: SampleData) -> BackendAnswer:
+        n = data.n
+        if self._layout is None or self._layout.n != n:
+            self._layout = _Layout(n)
+            self._solver = None
+        layout = self._layout
+        nzval, b = layout.fill(data)
+        if self._solver is None:
+            # P keeps its diagonal pattern on the F columns even when the tie-break is 0
+            diag = np.r_[np.zeros(n), np.full(3 * n, data.quadratic)]
+            p = sp.csc_matrix((diag, np.arange(4 * n), np.arange(4 * n + 1)),
+                              shape=(4 * n, 4 * n))
+            self._solver = clarabel.DefaultSolver(p, layout.q, layout.matrix(nzval), b,
+                                                  layout.cones, self.settings())
+            if not self._solver.is_data_update_allowed():
+                raise RuntimeError("Clarabel refuses data updates with these settings")
+            self._quadratic = data.quadratic
+            self.setups += 1
+        elif data.quadratic != self._quadratic:
+            self._solver.update(P=np.r_[np.zeros(n), np.full(3 * n, data.quadratic)],
+                                A=nzval, b=b)
+            self._quadratic = data.quadratic
+        else:
+            self._solver.update(A=nzval, b=b)
+        sol = self._solver.solve()
+        status, iterations, first = str(sol.status), int(sol.iterations), None
+        if status in RETRY_ON:
+            first = status
+            self._solver.update(settings=self.settings(retry=True))
+            sol = self._solver.solve()
+            self._solver.update(settings=self.settings())
+            status, iterations = str(sol.status), iterations + int(sol.iterations)
+        x = np.asarray(sol.x)
+        forces = x[n:].reshape(n, 3) * data.scale if x.shape == (4 * n,) else None
+        return BackendAnswer(forces=forces, status=status, iterations=iterations,
+                             cost=float(sol.obj_val) * data.scale, retried_after=first)
