@@ -66,10 +66,10 @@ def inscribed_cones(problem: AllocationProblem, margin: float = 0.0) -> Inscribe
     """
     if not 0.0 <= margin < np.pi / 4:
         raise AllocationError("margin", margin, "must be in [0, pi/4) radians")
-    unit = problem.axes / problem.axis_norms[:, None]
-    up = np.where((unit[:, 2] <= 0.0)[:, None], -unit, unit)  # upward nappe axis, u_z >= 0
-    delta = np.arccos(np.clip(up[:, 2], -1.0, 1.0))
-    beta = np.arcsin(np.clip(problem.sphere_radius / problem.axis_norms, 0.0, 1.0))
+    a, norms = problem.axes, problem.axis_norms
+    uz = a[:, 2] / norms  # the upward nappe axis u = -a/|a| (or +a/|a| when a_z > 0)
+    delta = np.arccos(np.minimum(np.abs(uz), 1.0))
+    beta = np.arcsin(np.minimum(problem.sphere_radius / norms, 1.0))
     # l1 and l3 fall with the same slope, so min(l1, l3) = c0 - theta; the rising l2 meets it
     # at theta* = (c0 - delta + beta) / 2
     c0 = np.minimum(np.pi / 2, np.pi - delta - beta)
@@ -80,12 +80,14 @@ def inscribed_cones(problem: AllocationProblem, margin: float = 0.0) -> Inscribe
         raise AllocationError(f"tie_points[{bad}]", problem.tie_points[bad],
                               "leaves no inscribed cone of positive width (margin too large or "
                               "the sphere covers the upper half-space)")
-    # lean away from u: horizontal direction opposite to u's horizontal part (outward)
-    away = -up.copy()
-    away[:, 2] = 0.0
-    norms = np.linalg.norm(away, axis=1)
-    outward = _outward(problem)
-    away = np.where((norms > 1e-12)[:, None], away / np.maximum(norms, 1e-300)[:, None], outward)
+    # lean away from u: along -u_h, i.e. +a_h where u = -a/|a| (a_z <= 0), -a_h otherwise
+    horizontal = np.hypot(a[:, 0], a[:, 1])
+    away = np.empty_like(a)
+    sign = np.where(uz <= 0.0, 1.0, -1.0) / np.maximum(horizontal, 1e-300)
+    away[:, 0], away[:, 1], away[:, 2] = sign * a[:, 0], sign * a[:, 1], 0.0
+    flat = horizontal < 1e-12 * norms  # u vertical: any direction will do, take outward
+    if flat.any():
+        away[flat] = _outward(problem)[flat]
     axes = np.cos(theta)[:, None] * E3 + np.sin(theta)[:, None] * away
     axes.setflags(write=False)
     gamma.setflags(write=False)
