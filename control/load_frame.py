@@ -28,10 +28,19 @@ import math
 import numpy as np
 
 from dynamics.errors import ModelError
-from dynamics.rotations import E3, cross_rows
+from dynamics.rotations import E3
 from dynamics.validation import finite_array, non_negative
 
 from .command import DEFAULT_SLACK_FORCE, CommandFilter, FilteredCommand, FilterSpec
+
+_E3_CROSS_T = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+"""``v @ _E3_CROSS_T = e3 x v`` row by row."""
+
+
+def _cross_t(w: np.ndarray) -> np.ndarray:
+    """``[w]_x^T`` ``(3, 3)``: ``v @ _cross_t(w) = w x v`` for rows ``v`` (one matmul)."""
+    x, y, z = float(w[0]), float(w[1]), float(w[2])
+    return np.array([[0.0, z, -y], [-z, 0.0, x], [y, -x, 0.0]])
 
 
 def heading(yaw: float) -> np.ndarray:
@@ -94,14 +103,14 @@ class LoadFrameCommandGenerator:
         arm = self.tie_points @ rotation.T  # R p (n, 3)
         rope = h.value @ head.T  # H h_f
         rope_rate = h.rate @ head.T  # H h_f'
-        spin = cross_rows(omega, arm)
-        turn = yaw_rate * cross_rows(E3, rope)
+        w_t = _cross_t(omega)
+        spin = arm @ w_t  # w x R p
+        turn = yaw_rate * (rope @ _E3_CROSS_T)  # psi' e3 x H h_f
         ref_position = position + arm + rope
         ref_velocity = velocity + spin + turn + rope_rate
-        ref_acceleration = (acceleration + cross_rows(angular_acceleration, arm)
-                            + cross_rows(omega, spin) + yaw_acceleration * cross_rows(E3, rope)
-                            + yaw_rate * cross_rows(E3, turn)
-                            + 2.0 * yaw_rate * cross_rows(E3, rope_rate)
+        ref_acceleration = (acceleration + arm @ _cross_t(angular_acceleration) + spin @ w_t
+                            + (yaw_acceleration * rope + yaw_rate * turn
+                               + 2.0 * yaw_rate * rope_rate) @ _E3_CROSS_T
                             + h.acceleration @ head.T)
         return (FilteredCommand(ref_position, ref_velocity, ref_acceleration),
                 position + arm + raw @ head.T)

@@ -42,6 +42,18 @@ class LoadReference:
             object.__setattr__(self, name, arr)
 
     @classmethod
+    def unchecked(cls, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+                  attitude: np.ndarray, rate: np.ndarray, rate_dot: np.ndarray) -> LoadReference:
+        """Build from ``(3,)`` float arrays known to be finite (a generator's own output),
+        skipping the validation (it costs more than the helix itself)."""
+        ref = object.__new__(cls)
+        for name, value in zip(_FIELDS, (position, velocity, acceleration, attitude, rate,
+                                         rate_dot), strict=True):
+            value.setflags(write=False)
+            object.__setattr__(ref, name, value)
+        return ref
+
+    @classmethod
     def hold(cls, position: np.ndarray, attitude: np.ndarray | None = None) -> LoadReference:
         """A constant pose: zero velocity, acceleration, rate and rate_dot."""
         zero = np.zeros(3)
@@ -74,7 +86,7 @@ class Helix:
         t = finite_scalar("helix.t", t)
         rho, om = self.radius, self.angular_rate
         s, c = math.sin(om * t), math.cos(om * t)
-        return LoadReference(
+        return LoadReference.unchecked(  # finite: math on a finite t and finite parameters
             position=np.array([rho * s, rho * c, self.climb_rate * t + self.start_height]),
             velocity=np.array([rho * om * c, -rho * om * s, self.climb_rate]),
             acceleration=np.array([-rho * om**2 * s, -rho * om**2 * c, 0.0]),

@@ -72,6 +72,10 @@ class ClosedLoop:
     rope: IdealRope | ElasticRope
     tie_points: np.ndarray
     quad_model: Quadrotor
+    rest_length: float
+    """l_i of (16) (the rope's rest length for elastic ropes), m."""
+    compliance: float
+    """1 / stiffness for elastic ropes (the stretch per newton), 0 for ideal ones; m/N."""
 
     @classmethod
     def build(cls, scenario: Scenario) -> ClosedLoop:
@@ -112,8 +116,9 @@ class ClosedLoop:
             adaptive_params=_adaptive(s))
         t = s.trajectory
         trajectory = Helix(t.radius, t.angular_rate, t.climb_rate, t.start_height)
+        compliance = 0.0 if s.rope.model == "ideal" else 1.0 / s.rope.stiffness
         return cls(s, plant, load_controller, generator, quad_controller, trajectory, rope, tie,
-                   quad_model)
+                   quad_model, s.rope.length, compliance)
 
 
 def _quad(s: Scenario, mass_scale: float, inertia_scale: float, name: str) -> Quadrotor:
@@ -264,7 +269,7 @@ class IllPosed:
 def _references(loop: ClosedLoop, load: np.ndarray, rot: np.ndarray, cmd,
                 forces: np.ndarray) -> tuple[FilteredCommand, np.ndarray]:
     """The command generator C: filtered quad references and the raw (16) points."""
-    lengths = loop.rope.length_for_tension(np.linalg.norm(forces, axis=1))
+    lengths = loop.rest_length + loop.compliance * np.sqrt(np.einsum("ij,ij->i", forces, forces))
     gen = loop.generator
     if isinstance(gen, LoadFrameCommandGenerator):
         eta, eta_dot = load[3:6], load[9:12]
