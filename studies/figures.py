@@ -145,7 +145,7 @@ def compare_solve_times(runs: Mapping[str, pd.DataFrame]) -> Figure:
     fig, ax = plt.subplots(figsize=(8, 0.5 * len(runs) + 2))
     labels = list(runs)
     data = [np.maximum(runs[k].alloc_time.to_numpy() * 1e3, 1e-4) for k in labels]
-    ax.boxplot(data, vert=False, tick_labels=labels, showfliers=True, whis=(5, 95))
+    ax.boxplot(data, orientation="horizontal", tick_labels=labels, showfliers=True, whis=(5, 95))
     ax.set_xscale("log")
     ax.set_xlabel("solve time per sample (ms); whiskers 5-95 %")
     ax.set_title("Allocation time in the closed loop")

@@ -1,0 +1,222 @@
+"""Sweeps: many runs (scenario points x seeds x allocators), resumable, in parallel.
+
+    result = run_sweep("examples/gust_sweep.toml", "results/gusts", jobs=2)
+    result.summary            # one row per run (see below); also out/summary.csv
+    result.computed, result.skipped, result.failed
+
+The spec (``studies.sweep_spec.SweepSpec``: TOML or built in Python) is expanded and every
+run's scenario validated before anything runs. The output folder:
+
+- ``manifest.json``: the spec, versions, git commit, time and every run with its parameters
+  (``studies.manifest``), written before the first run and completed at the end;
+- ``summary.csv``: one tidy row per run, in the spec's order: ``run_id``, ``allocator`` (as
+  written), ``allocator_label`` (canonical), ``seed``, each swept parameter (its dotted name),
+  ``status`` (``ok`` / ``diverged`` / ``error``), ``error`` (the message) and every summary
+  metric (``sweep_spec.metric_names()``; ``TIMING_METRICS`` measure the machine). Refreshed
+  as runs complete (at most every ``REFRESH`` seconds) and at the end;
+- ``runs/<run_id>/``: the run's files, the completion marker ``done.json`` last
+  (``studies.sweep_worker``);
+- ``figures/``: each metric of the spec against each swept parameter, per allocator.
+
+Resuming: runs with a marker are read, not recomputed (``force=True`` recomputes them all),
+so running a sweep again after Ctrl-C or ``kill -9`` computes only what is missing. A run
+that raises is recorded as ``error`` (its traceback in ``runs/<id>/traceback.txt``) and the
+sweep goes on; a ``DivergenceError`` is ``diverged``, with the partial run's metrics. A
+worker that dies is an ``error`` without a marker (retried next time). On Ctrl-C the work
+not started is cancelled, ``summary.csv`` is written with what finished, and
+``KeyboardInterrupt`` propagates (``squadlift sweep`` exits 130).
+
+Where runs execute (``studies.executors``): ``jobs=1`` in this process; ``jobs=N`` in N local
+processes; ``dask="local"`` on a LocalCluster of ``jobs`` single-threaded workers; ``dask=
+"tcp://host:8786"`` (or a ``distributed.Client``) on a running cluster, whose workers must
+share the output folder. The same worker function (``sweep_worker.execute_run``) runs in
+every case and writes its run's files itself. Two sweeps must not share an output folder at
+the same time.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import sys
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .errors import ScenarioError
+from .executors import make_executor
+from .files import write_csv
+from .manifest import build_manifest, now, read_manifest, write_manifest
+from .sweep_spec import TIMING_METRICS, RunTask, SweepSpec, metric_names
+from .sweep_worker import MARKER, execute_run, failure_row, read_marker
+
+REFRESH = 1.0
+"""Seconds between two refreshes of ``summary.csv`` while runs complete."""
+SUMMARY = "summary.csv"
+
+__all__ = ["REFRESH", "SUMMARY", "TIMING_METRICS", "SweepResult", "SweepSpec",
+           "load_summary", "run_sweep", "summary_columns", "summary_frame"]
+
+
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """What ``run_sweep`` did: ``summary`` (every run's row, the spec's order), ``out``, and
+    the counts of runs ``computed`` now, ``skipped`` (complete before) and ``failed``
+    (computed now with status ``error`` or ``diverged``)."""
+
+    summary: pd.DataFrame
+    out: Path
+    computed: int
+    skipped: int
+    failed: int
+
+
+def summary_columns(parameters: Iterable[str]) -> list[str]:
+    """``summary.csv``'s columns, in order."""
+    return ["run_id", "allocator", "allocator_label", "seed", *parameters, "status", "error",
+            *metric_names()]
+
+
+def summary_frame(rows: Iterable[dict[str, Any]], parameters: Iterable[str]) -> pd.DataFrame:
+    """The tidy table of ``rows`` (columns ``summary_columns(parameters)``)."""
+    columns = summary_columns(parameters)
+    frame = pd.DataFrame([{c: row.get(c, math.nan) for c in columns} for row in rows],
+                         columns=columns)
+    frame["error"] = _messages(frame["error"])
+    return frame
+
+
+def load_summary(folder: str | os.PathLike[str]) -> pd.DataFrame:
+    """``summary.csv`` of a sweep folder (error messages as strings, empty when ok)."""
+    frame = pd.read_csv(Path(folder) / SUMMARY)
+    if "error" in frame:
+        frame["error"] = _messages(frame["error"])
+    return frame
+
+
+def _messages(column: pd.Series) -> list[str]:
+    """Error messages as strings, ``""`` for none (CSV reads an empty one as NaN)."""
+    return ["" if isinstance(v, float) and math.isnan(v) else str(v) for v in column]
+
+
+def run_sweep(spec: SweepSpec | str | os.PathLike[str], out: str | os.PathLike[str], *,
+              dask: Any = None, jobs: int = 1, force: bool = False, progress: bool = True,
+              figures: bool = True) -> SweepResult:
+    """Run (or resume) the sweep ``spec`` into ``out``; see the module docstring.
+
+    ``spec``: a ``SweepSpec`` or a spec file; ``dask``: ``None``, ``"local"``, a scheduler
+    address or a ``distributed.Client``; ``jobs``: worker processes (``dask=None`` or
+    ``"local"``; 1 = serial in-process); ``force``: recompute complete runs; ``progress``: a
+    tqdm bar on stderr (shown after one second); ``figures``: draw ``figures/`` at the end.
+    """
+    if not isinstance(spec, SweepSpec):
+        spec = SweepSpec.from_toml(Path(spec))
+    executor = make_executor(dask, jobs)  # validates jobs / dask before anything runs
+    tasks = spec.runs()
+    out = Path(out)
+    runs_dir = out / "runs"
+    parameters = list(spec.parameters)
+    rows: dict[str, dict[str, Any]] = {}
+    todo: list[RunTask] = []
+    for task in tasks:
+        row = None if force else read_marker(runs_dir / task.run_id)
+        if row is None:
+            todo.append(task)
+        else:
+            rows[task.run_id] = row
+    manifest = build_manifest(
+        "sweep", spec=spec.to_dict(), parameters=parameters, metrics=list(spec.metrics),
+        executor=executor.description, force=force, total=len(tasks),
+        runs=[{"run_id": t.run_id, "allocator": t.allocator,
+               "allocator_label": t.allocator_label, "seed": t.seed, "params": dict(t.params)}
+              for t in tasks])
+    writer = _SummaryWriter(out / SUMMARY, tasks, parameters)
+    computed = failed = 0
+    bar = _progress_bar(len(todo), spec.name, progress)
+    try:
+        # connect (or start the cluster) before writing anything; nothing to do, no cluster
+        with executor if todo else contextlib.nullcontext():
+            write_manifest(out, manifest)
+            for task in todo if force else ():
+                (runs_dir / task.run_id / MARKER).unlink(missing_ok=True)
+            writer.write(rows)
+            done = executor.map_unordered(execute_run, todo, str(runs_dir)) if todo else ()
+            for task, row, exc in done:
+                if exc is not None or not isinstance(row, dict):
+                    row = failure_row(task, exc or RuntimeError("the worker returned no row"))
+                rows[task.run_id] = row
+                computed += 1
+                failed += row.get("status") != "ok"
+                writer.maybe_write(rows)
+                bar.update(1)
+                if failed:
+                    bar.set_postfix(failed=failed, refresh=False)
+    except KeyboardInterrupt:
+        for task in todo:  # runs that finished while the parent was being interrupted
+            if task.run_id not in rows and (row := read_marker(runs_dir / task.run_id)):
+                rows[task.run_id] = row
+        writer.write(rows)
+        _finish(out, manifest, computed, len(tasks) - len(todo), failed, interrupted=True)
+        raise
+    finally:
+        bar.close()
+    summary = writer.write(rows)
+    if figures and len(summary):
+        from .sweep_figures import write_sweep_figures
+
+        write_sweep_figures(out / "figures", summary, parameters, spec.metrics)
+    _finish(out, manifest, computed, len(tasks) - len(todo), failed, interrupted=False)
+    return SweepResult(summary, out, computed, len(tasks) - len(todo), failed)
+
+
+def sweep_folder_figures(folder: str | os.PathLike[str]) -> list[Path]:
+    """Redraw ``figures/`` of a sweep folder from its ``summary.csv`` and manifest."""
+    from .sweep_figures import write_sweep_figures
+
+    src = Path(folder)
+    summary = load_summary(src)
+    manifest = read_manifest(src) or {}
+    parameters = manifest.get("parameters")
+    if parameters is None:  # the columns between seed and status
+        cols = list(summary.columns)
+        if "seed" not in cols or "status" not in cols:
+            raise ScenarioError("RESULT_DIR", str(src), f"{SUMMARY} is not a sweep summary")
+        parameters = cols[cols.index("seed") + 1:cols.index("status")]
+    metrics = manifest.get("metrics") or list(SweepSpec().metrics)
+    return write_sweep_figures(src / "figures", summary, parameters, metrics)
+
+
+class _SummaryWriter:
+    """Writes ``summary.csv`` in the spec's run order (finished runs only), throttled."""
+
+    def __init__(self, path: Path, tasks: list[RunTask], parameters: list[str]):
+        self.path, self.order, self.parameters = path, [t.run_id for t in tasks], parameters
+        self.last = -math.inf
+
+    def write(self, rows: dict[str, dict[str, Any]]) -> pd.DataFrame:
+        frame = summary_frame((rows[r] for r in self.order if r in rows), self.parameters)
+        write_csv(self.path, frame)
+        self.last = time.monotonic()
+        return frame
+
+    def maybe_write(self, rows: dict[str, dict[str, Any]]) -> None:
+        if time.monotonic() - self.last >= REFRESH:
+            self.write(rows)
+
+
+def _progress_bar(total: int, name: str, enabled: bool) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=name, unit="run", file=sys.stderr, disable=not enabled,
+                delay=1.0, dynamic_ncols=True)
+
+
+def _finish(out: Path, manifest: dict[str, Any], computed: int, skipped: int, failed: int,
+            interrupted: bool) -> None:
+    write_manifest(out, {**manifest, "finished": now(), "interrupted": interrupted,
+                         "computed": computed, "skipped": skipped, "failed": failed})
