@@ -52,7 +52,7 @@ def wrench_sequence(samples: int, gust_scale: float, duration: float = 2 * np.pi
     """``(times, attitudes (k, 3), forces (k, 3), torques (k, 3))`` along the helix."""
     load = RigidBody(3.0, np.diag([1.04, 4.04, 5.0]), name="load")  # physical plate (quiet)
     gust = GaussianGust.paper()
-    rho, omega, climb = 10.0, 0.1, 0.1
+    rho, omega = 10.0, 0.1  # the climb (0.1 m/s) asks no force: constant velocity
     t = np.linspace(0.0, duration, samples)
     wob = 0.05
     eta = np.column_stack([wob * np.sin(0.5 * t), wob * np.cos(0.5 * t), omega * t])

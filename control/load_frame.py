@@ -31,7 +31,7 @@ from dynamics.errors import ModelError
 from dynamics.rotations import E3
 from dynamics.validation import finite_array, non_negative
 
-from .command import DEFAULT_SLACK_FORCE, CommandFilter, FilteredCommand, FilterSpec
+from .command import CommandFilter, FilteredCommand, FilterSpec
 
 _E3_CROSS_T = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
 """``v @ _E3_CROSS_T = e3 x v`` row by row."""
@@ -41,6 +41,10 @@ def _cross_t(w: np.ndarray) -> np.ndarray:
     """``[w]_x^T`` ``(3, 3)``: ``v @ _cross_t(w) = w x v`` for rows ``v`` (one matmul)."""
     x, y, z = float(w[0]), float(w[1]), float(w[2])
     return np.array([[0.0, z, -y], [-z, 0.0, x], [y, -x, 0.0]])
+
+
+DEFAULT_BLEND_FORCE = 1.0
+"""N: forces well below this barely turn a rope's direction (working tensions are ~8 N)."""
 
 
 def heading(yaw: float) -> np.ndarray:
@@ -54,7 +58,7 @@ class LoadFrameCommandGenerator:
     heading-frame rope vectors at sample time ``dt``. Call ``reset`` before ``update``."""
 
     def __init__(self, tie_points: np.ndarray, spec: FilterSpec, dt: float,
-                 slack_force: float = DEFAULT_SLACK_FORCE):
+                 slack_force: float = DEFAULT_BLEND_FORCE):
         self.tie_points = finite_array("tie_points", tie_points, (None, 3)).copy()
         self.n = self.tie_points.shape[0]
         self.slack_force = non_negative("slack_force", slack_force)
@@ -62,12 +66,18 @@ class LoadFrameCommandGenerator:
         self._directions = np.tile(E3, (self.n, 1))  # heading frame, unit
 
     def rope_vectors(self, yaw: float, forces: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-        """Heading-frame rope vectors ``h_i = l_i H^T F_i / |F_i|`` ``(n, 3)``; a slack rope
-        (``|F_i| < slack_force``) keeps its previous direction."""
-        local = forces @ heading(yaw)  # rows H^T F_i
-        mags = np.sqrt(np.einsum("ij,ij->i", local, local))
-        taut = mags >= max(self.slack_force, 1e-300)
-        self._directions = np.where(taut[:, None], local / np.where(taut, mags, 1.0)[:, None],
+        """Heading-frame rope vectors ``h_i = l_i d_i`` ``(n, 3)``.
+
+        The direction blends the force with the previous direction,
+        ``d_i = (H^T F_i + s d_i_prev) / |...|`` with ``s = slack_force``: for a rope pulling
+        well above ``s`` it is ``F_i / |F_i|`` within a sample (and exactly so in steady
+        flight), while a rope near slack, whose force direction means nothing, keeps its
+        previous direction instead of swinging the quad-rotor 20 m across the sky.
+        """
+        blended = forces @ heading(yaw) + self.slack_force * self._directions
+        mags = np.sqrt(np.einsum("ij,ij->i", blended, blended))
+        ok = mags > 1e-12
+        self._directions = np.where(ok[:, None], blended / np.where(ok, mags, 1.0)[:, None],
                                     self._directions)
         lengths = np.asarray(lengths, dtype=float)
         if lengths.shape != (self.n,) or np.any(lengths <= 0):
@@ -75,9 +85,14 @@ class LoadFrameCommandGenerator:
         return lengths[:, None] * self._directions
 
     def reset(self, yaw: float, forces: np.ndarray, lengths: np.ndarray) -> None:
-        """Start the filter at rest on the rope vectors of ``forces`` ``(n, 3)``."""
-        self._directions = np.tile(E3, (self.n, 1))
-        self.filter.reset(self.rope_vectors(yaw, forces, lengths))
+        """Start the filter at rest on the rope vectors of ``forces`` ``(n, 3)``: along each
+        force exactly (vertical for a slack rope)."""
+        local = forces @ heading(yaw)
+        mags = np.sqrt(np.einsum("ij,ij->i", local, local))
+        taut = mags > 1e-12
+        self._directions = np.where(taut[:, None], local / np.where(taut, mags, 1.0)[:, None],
+                                    E3)
+        self.filter.reset(np.asarray(lengths, dtype=float)[:, None] * self._directions)
 
     def points(self, position: np.ndarray, rotation: np.ndarray, yaw: float,
                vectors: np.ndarray) -> np.ndarray:

@@ -1,8 +1,11 @@
-"""The ``squadlift`` command line: run, compare, sweep, figures, allocators.
+"""The ``squadlift`` command line: run, compare, sweep, failure, survivability, figures,
+allocators.
 
     squadlift run [SCENARIO.toml] [--allocator SPEC] [--set KEY=VALUE ...] [--out DIR]
     squadlift compare [SCENARIO.toml] [--allocators SPEC ...] [--set ...] [--out DIR]
     squadlift sweep SPEC.toml [--out DIR] [--dask local|ADDRESS] [--jobs N] [--force]
+    squadlift failure SPEC.toml [--out DIR] [--dask local|ADDRESS] [--jobs N] [--force]
+    squadlift survivability [SCENARIO.toml] [--out DIR] ...
     squadlift figures RESULT_DIR
     squadlift allocators
 
@@ -18,14 +21,15 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from allocation import AllocationError
 
+from .assignments import parse_assignments
 from .errors import ScenarioError
+from .failure_cli import add_failure_commands
 from .manifest import package_version
 
 EXAMPLE_SPECS: Mapping[str, tuple[str, ...]] = {
@@ -45,26 +49,6 @@ DEFAULT_JOBS = 2
 
 
 # -- arguments -----------------------------------------------------------------------------
-def parse_value(text: str) -> Any:
-    """A ``--set`` value: a TOML literal (``50``, ``true``, ``[1, 1, 1]``, ``"x"``), or the
-    text itself when it is not one (``elastic``)."""
-    try:
-        return tomllib.loads(f"value = {text}")["value"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
-def parse_assignments(items: Sequence[str] | None) -> dict[str, Any]:
-    """``["rope.stiffness=50", ...]`` -> ``{"rope.stiffness": 50, ...}`` (last one wins)."""
-    values: dict[str, Any] = {}
-    for item in items or ():
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise ScenarioError("--set", item, "must be KEY=VALUE, e.g. rope.stiffness=50")
-        values[key.strip()] = parse_value(text.strip())
-    return values
-
-
 def load_scenario(path: str | None, assignments: Sequence[str] | None = None):
     """The scenario file at ``path`` (the paper's when ``None``) with ``--set`` applied."""
     from .scenario import Scenario
@@ -158,6 +142,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="List the available allocators, their default labels and example specs "
         "(NAME:option=value,...).")
     alc.set_defaults(handler=cmd_allocators)
+
+    add_failure_commands(sub)
     return parser
 
 
@@ -264,6 +250,13 @@ def cmd_figures(args: argparse.Namespace) -> int:
     if (folder / "comparison.csv").is_file():
         paths = _compare_folder_figures(folder)
         kind = "compare"
+    elif (folder / "failure.csv").is_file():
+        from .failure import load_failure_table
+        from .failure_figures import write_failure_figures
+
+        paths = write_failure_figures(folder / "figures", load_failure_table(folder),
+                                      folder / "runs")
+        kind = "failure"
     elif (folder / "summary.csv").is_file() and (folder / "runs").is_dir():
         from .sweep import sweep_folder_figures
 

@@ -104,6 +104,10 @@ class AllocationSection(Section):
     force_limit: Literal["none", "thrust"] = param(
         "none", why="'thrust': each rope's bound follows from its quad-rotor's thrust margin, "
                     "(1 - thrust_reserve) max_thrust - m_q g (the quad must still lift itself)")
+    force_lag: float = param(
+        0.0, min=0.0, why="s; 0 = the paper: the ropes carry the allocation at once. > 0: "
+                          "the forces used follow it through a first-order lag, so a "
+                          "redistribution is not a step the quads cannot fly")
     thrust_reserve: float = param(0.3, min=0.0, max=0.95,
                                   why="fraction of max thrust kept for attitude control")
     tie_break: float = param(
@@ -163,6 +167,10 @@ class QuadControlSection(Section):
         "load", why="not given: filter the rope vectors of (16) in the load's frame and add "
                     "the load's rigid motion exactly (no lag on the helix); 'world' filters "
                     "the (16) points themselves (lags 2 zeta/w: 0.25 s)")
+    slack_force: float = param(
+        1.0, min=0.0, why="not given: (16)'s rope direction blends F_i with its previous "
+                          "direction weighted by 1 N, so a rope near slack (whose force "
+                          "direction means nothing) does not swing its quad 20 m across")
     reference_filter_frequency: float = param(
         8.0, above=0.0, why="not given: command filter on (16) at 8 rad/s, twice the position "
                             "loop's 4 rad/s")

@@ -104,7 +104,7 @@ class ClosedLoop:
         spec = FilterSpec(qc.reference_filter_frequency, qc.reference_filter_damping)
         if qc.reference_frame == "load":
             generator: CommandGenerator | LoadFrameCommandGenerator = \
-                LoadFrameCommandGenerator(tie, spec, s.simulation.dt)
+                LoadFrameCommandGenerator(tie, spec, s.simulation.dt, qc.slack_force)
         else:
             generator = CommandGenerator(tie, rope.length_for_tension(np.zeros(n)), spec,
                                          s.simulation.dt)
@@ -179,6 +179,9 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
     log = SimulationLog(steps, n, scenario.adaptive.hidden)
     x, forces = _initial_state(loop, solver)
     last_good = forces.copy()
+    held = forces.copy()
+    lag = scenario.allocation.force_lag
+    smooth = dt / (lag + dt)
     alloc = scenario.allocation
     tie, ideal = loop.tie_points, scenario.rope.model == "ideal"
     bound = scenario.rope_force_bound()
@@ -219,6 +222,9 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
                 last_good = forces
             else:
                 forces = last_good if active is None else last_good * active[:, None]
+            if smooth < 1.0:  # the ropes' forces follow the allocation with a lag
+                held = held + smooth * (forces - held)
+                forces = held if active is None else held * active[:, None]
             refs, points = _references(loop, load, rot, cmd, forces)
             transmitted = forces if motor is None else forces * motor[:, None]
             if ideal:

@@ -14,7 +14,8 @@ import pandas as pd
 import pytest
 
 from allocation import available_allocators, make_allocator
-from studies.cli import EXAMPLE_SPECS, main, parse_assignments, parse_value
+from studies.assignments import parse_assignments, parse_value
+from studies.cli import EXAMPLE_SPECS, main
 from studies.compare import COLUMNS, run_folder_name
 from studies.scenario import Scenario
 from studies.sweep_spec import SweepSpec

@@ -1,0 +1,494 @@
+"""The survivability map: which failures leave a FEASIBLE allocation, per allocator.
+
+    table = survivability(Scenario.paper(), ["sqp", "socp:cone=inscribed", "qp:backend=daqp"])
+    table.frame          # one row per (map, point, failure set, allocator)
+    table.summary()      # per (map, failure set, allocator): points, feasible, exact_only, ...
+    table.write(out)     # survivability.csv, survivability_summary.csv, figures/
+
+Three maps of allocation problems (10)-(13), each solved with the failed agents OUT of
+service (``active`` False, their force exactly zero):
+
+- ``helix``: the wrench a perfect controller asks on the reference (zero tracking error, so
+  ``LoadController.wrench`` at the reference pose: feed-forward only) at ``helix_samples``
+  instants of one helix turn, at the reference attitude;
+- ``acceleration``: the load level, no torque, the force ``m (a + g e3)`` with ``a = a_h
+  (cos h, sin h, 0) + a_v e3`` over ``horizontal`` x ``vertical`` (m/s^2), for each heading
+  ``h`` (degrees from the load's body x axis towards its y axis);
+- ``attitude``: the hover force ``m g e3``, no torque, the load at ``rolls`` x ``pitches``
+  (degrees).
+
+The sphere (12) is world-vertical and the ropes' sets turn with the load's yaw, so only the
+BODY-frame direction of a horizontal acceleration matters: the last two maps are at yaw 0,
+the body axes along the world's. ``m`` is the controllers' model mass (what the loop asks).
+
+Failure sets (``failure_sets``): ``()`` (none, the intact reference), each single agent, and
+each pair when ``n > 4`` (with four ropes a pair leaves two, which carry no general wrench).
+Agents are numbered from 0 as in ``Scenario.failures``; ``ropes`` labels them from 1 as the
+time-series columns ``F{i}`` do.
+
+Every problem is solved from a cold start (``Allocator.reset()``: no point depends on the
+order of the grid), with the scenario's sphere, tie-break and force bound
+(``Scenario.rope_force_bound()``: with ``allocation.force_limit = "thrust"`` the thrust
+margin ``(1 - thrust_reserve) max_thrust - m_q g``). ``feasible`` = the allocator's status is
+found (optimal or inaccurate); a tie point inside the sphere makes (12) meaningless there:
+status ``ill-posed``, not feasible.
+
+Reading it. ``sqp`` solves the exact non-convex program (its ``infeasible`` is a LOCAL
+certificate). ``socp`` (inscribed or linearized cones) and ``qp`` (polyhedral cones) keep
+each rope in a convex subset of its feasible set: INNER approximations, so whatever they
+find also satisfies the exact constraints (``certified``: checked against the original
+(10)-(13) and bound), and where one reports infeasible while ``sqp`` finds forces
+(``exact_only``) the approximation gives up a wrench the ropes could carry. ``pinv`` keeps
+only (10) and the bound (``constraint_set = "equality"``): not an inner approximation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import os
+import sys
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from allocation import AllocationError, AllocationProblem, make_allocator
+from dynamics.rotations import rotation
+
+from .errors import ScenarioError
+from .files import write_csv
+from .scenario import Scenario
+
+MAPS = ("helix", "acceleration", "attitude")
+INNER_SETS = ("inscribed", "linearized", "polyhedral")
+"""``constraint_set`` values of the inner approximations of (12)-(13)."""
+EXACT_SET = "original"
+CERTIFY_TOLERANCE = 1e-3
+"""Relative to ``max(1, |wrench|_inf)``: violations of the ORIGINAL (10)-(13) and bound up
+to this (sqp's ``inaccurate`` level) still certify forces as feasible."""
+CSV = "survivability.csv"
+SUMMARY_CSV = "survivability_summary.csv"
+COLUMNS = ("map_name", "point", "t", "heading_deg", "a_h", "a_v", "roll_deg", "pitch_deg",
+           "agents", "ropes", "n_failed", "allocator", "allocator_label", "constraint_set",
+           "status", "feasible", "certified", "max_force", "objective", "force_bound",
+           "fx", "fy", "fz", "tx", "ty", "tz")
+"""``survivability.csv``'s columns: the map (``map_name``) and its coordinates (NaN where
+they do not apply; t in s, accelerations in m/s^2, angles in degrees), the failure set
+(``agents`` from 0, ``ropes`` from 1, ``"none"`` for the intact set), the allocator, its
+status and verdict,
+the largest ``|F_i|`` of the forces found (N), the (14) objective, the bound used (N, NaN
+when unbounded) and the wrench asked (world frame, N and N m)."""
+
+
+def _linspace(low: float, high: float, count: int) -> tuple[float, ...]:
+    return tuple(float(v) for v in np.linspace(low, high, count))
+
+
+@dataclasses.dataclass(frozen=True)
+class SurvivabilityGrid:
+    """Where the map looks; every tuple may be empty (that map is skipped).
+
+    ``helix_samples`` instants over one helix turn (0: no helix map); ``horizontal`` and
+    ``vertical`` acceleration components (m/s^2) for each of ``headings`` (degrees in the
+    body frame); ``rolls`` x ``pitches`` (degrees) at hover. ``from_dict`` also accepts
+    ``{low, high, count}`` tables for the axes.
+    """
+
+    helix_samples: int = 64
+    horizontal: tuple[float, ...] = _linspace(-1.0, 1.0, 21)
+    vertical: tuple[float, ...] = _linspace(-4.0, 4.0, 17)
+    headings: tuple[float, ...] = (0.0, 90.0)
+    rolls: tuple[float, ...] = _linspace(-30.0, 30.0, 25)
+    pitches: tuple[float, ...] = _linspace(-30.0, 30.0, 25)
+
+    def __post_init__(self) -> None:
+        n = self.helix_samples
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+            raise ScenarioError("grid.helix_samples", n, "must be an integer >= 0")
+        object.__setattr__(self, "helix_samples", int(n))
+        for name in ("horizontal", "vertical", "headings", "rolls", "pitches"):
+            values = getattr(self, name)
+            if isinstance(values, str) or not isinstance(values, Sequence | np.ndarray):
+                raise ScenarioError(f"grid.{name}", values, "must be a list of numbers")
+            out = []
+            for i, v in enumerate(values):
+                if isinstance(v, bool) or not isinstance(v, int | float | np.number) \
+                        or not math.isfinite(float(v)):
+                    raise ScenarioError(f"grid.{name}[{i}]", v, "must be a finite number")
+                out.append(float(v))
+            if len(set(out)) != len(out):
+                raise ScenarioError(f"grid.{name}", out, "repeats a value")
+            if name in ("rolls", "pitches") and any(abs(v) >= 90.0 for v in out):
+                raise ScenarioError(f"grid.{name}", out, "angles must lie in (-90, 90) degrees")
+            object.__setattr__(self, name, tuple(out))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "grid") -> SurvivabilityGrid:
+        """From a TOML table: the field names above; an axis is a list or ``{low, high,
+        count}``. Unknown keys raise ``ScenarioError`` naming ``grid.<key>``."""
+        if not isinstance(data, Mapping):
+            raise ScenarioError(where, data, "must be a table")
+        names = [f.name for f in dataclasses.fields(cls)]
+        kwargs: dict[str, Any] = {}
+        for key, value in data.items():
+            if key not in names:
+                raise ScenarioError(f"{where}.{key}", value,
+                                    f"unknown key; known keys: {', '.join(names)}")
+            if key != "helix_samples" and isinstance(value, Mapping):
+                value = _range(f"{where}.{key}", value)
+            kwargs[key] = value
+        try:
+            return cls(**kwargs)
+        except ScenarioError as exc:
+            field = exc.field.replace("grid.", f"{where}.", 1)
+            raise ScenarioError(field, exc.value, exc.reason) from exc
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+                for f in dataclasses.fields(self)}
+
+    @property
+    def size(self) -> int:
+        """Points per failure set and allocator."""
+        return (self.helix_samples + len(self.horizontal) * len(self.vertical)
+                * len(self.headings) + len(self.rolls) * len(self.pitches))
+
+
+def _range(where: str, table: Mapping[str, Any]) -> tuple[float, ...]:
+    unknown = sorted(set(table) - {"low", "high", "count"})
+    if unknown:
+        raise ScenarioError(f"{where}.{unknown[0]}", table[unknown[0]],
+                            "unknown key; a range is {low, high, count}")
+    for key in ("low", "high", "count"):
+        if key not in table:
+            raise ScenarioError(f"{where}.{key}", table, "is missing")
+    count = table["count"]
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise ScenarioError(f"{where}.count", count, "must be an integer >= 1")
+    low, high = table["low"], table["high"]
+    for key, v in (("low", low), ("high", high)):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ScenarioError(f"{where}.{key}", v, "must be a finite number")
+    if high < low:
+        raise ScenarioError(f"{where}.high", high, f"must be >= low ({low})")
+    return _linspace(low, high, count) if count > 1 else (float(low),)
+
+
+@dataclasses.dataclass(frozen=True)
+class MapPoint:
+    """One allocation problem of a map: its coordinates, load attitude ``(3,)`` (rad) and the
+    world-frame ``force`` and ``torque`` ``(3,)`` asked of the ropes."""
+
+    map: str
+    index: int
+    coords: tuple[tuple[str, float], ...]
+    attitude: tuple[float, float, float]
+    force: tuple[float, float, float]
+    torque: tuple[float, float, float]
+
+
+def map_points(scenario: Scenario, grid: SurvivabilityGrid) -> list[MapPoint]:
+    """Every point of the three maps, in order (helix, acceleration per heading, attitude)."""
+    from .simulate import ClosedLoop
+
+    loop = ClosedLoop.build(scenario)
+    mass = float(loop.load_controller.model.mass)
+    gravity = float(loop.load_controller.model.gravity)
+    points: list[MapPoint] = []
+
+    def add(name: str, coords: dict[str, float], attitude, force, torque) -> None:
+        index = sum(p.map == name for p in points)
+        points.append(MapPoint(name, index, tuple(coords.items()),
+                               tuple(float(v) for v in attitude),
+                               tuple(float(v) for v in force), tuple(float(v) for v in torque)))
+
+    period = loop.trajectory.period
+    if not math.isfinite(period):
+        period = scenario.simulation.duration
+    for k in range(grid.helix_samples):
+        t = k * period / grid.helix_samples
+        ref = loop.trajectory(t)
+        cmd = loop.load_controller.wrench(ref.position, ref.attitude, ref.velocity, ref.rate,
+                                          ref)
+        add("helix", {"t": t}, ref.attitude, cmd.force, cmd.torque)
+    for heading in grid.headings:
+        h = math.radians(heading)
+        for a_v in grid.vertical:
+            for a_h in grid.horizontal:
+                force = mass * np.array([a_h * math.cos(h), a_h * math.sin(h), gravity + a_v])
+                add("acceleration", {"heading_deg": heading, "a_h": a_h, "a_v": a_v},
+                    (0.0, 0.0, 0.0), force, (0.0, 0.0, 0.0))
+    for pitch in grid.pitches:
+        for roll in grid.rolls:
+            add("attitude", {"roll_deg": roll, "pitch_deg": pitch},
+                (math.radians(roll), math.radians(pitch), 0.0), (0.0, 0.0, mass * gravity),
+                (0.0, 0.0, 0.0))
+    return points
+
+
+def default_failure_sets(n: int) -> tuple[tuple[int, ...], ...]:
+    """``()`` (intact), every single agent, and every pair when ``n > 4``."""
+    sets: list[tuple[int, ...]] = [(), *((i,) for i in range(n))]
+    if n > 4:
+        sets.extend(itertools.combinations(range(n), 2))
+    return tuple(sets)
+
+
+def agents_label(agents: Iterable[int], offset: int = 0) -> str:
+    """``(0, 2)`` -> ``"0+2"`` (``offset=1``: ``"1+3"``, the rope numbers); ``()`` -> ``"none"``."""
+    agents = tuple(agents)
+    return "+".join(str(a + offset) for a in agents) if agents else "none"
+
+
+@dataclasses.dataclass(frozen=True)
+class _SetTask:
+    """One failure set's share of the map (picklable: runs in a worker)."""
+
+    index: int
+    agents: tuple[int, ...]
+    allocators: tuple[str, ...]
+    scenario: dict[str, Any]
+    points: tuple[MapPoint, ...]
+
+
+def _solve_set(task: _SetTask) -> list[dict[str, Any]]:
+    """Every point of ``task`` with every allocator, cold-started: the rows of the table."""
+    scenario = Scenario.from_dict(task.scenario, "")
+    tie = scenario.load.tie_point_array()
+    a = scenario.allocation
+    bound = scenario.rope_force_bound()
+    active = np.ones(scenario.n, dtype=bool)
+    active[list(task.agents)] = False
+    rows: list[dict[str, Any]] = []
+    for spec in task.allocators:
+        solver = make_allocator(spec)
+        for point in task.points:
+            solver.reset()
+            row = {"map_name": point.map, "point": point.index, **dict(point.coords),
+                   "agents": agents_label(task.agents), "ropes": agents_label(task.agents, 1),
+                   "n_failed": len(task.agents), "allocator": spec,
+                   "allocator_label": solver.label,
+                   "constraint_set": str(getattr(solver, "constraint_set", "")),
+                   "force_bound": math.nan if bound is None else float(bound),
+                   **dict(zip(("fx", "fy", "fz"), point.force, strict=True)),
+                   **dict(zip(("tx", "ty", "tz"), point.torque, strict=True))}
+            try:
+                problem = AllocationProblem(tie, rotation(np.array(point.attitude)),
+                                            np.array(point.force), np.array(point.torque),
+                                            a.sphere_height, a.sphere_radius, bound, active,
+                                            a.tie_break)
+            except AllocationError:
+                row.update(status="ill-posed", feasible=False, certified=False,
+                           max_force=math.nan, objective=math.nan)
+                rows.append(row)
+                continue
+            result = solver.solve(problem)
+            found = bool(result.found)
+            certified = False
+            if found:
+                scale = CERTIFY_TOLERANCE * max(1.0, float(np.abs(problem.wrench).max()))
+                certified = bool(result.violations.within(scale, scale))
+            row.update(status=str(result.status), feasible=found, certified=certified,
+                       max_force=float(np.linalg.norm(result.forces, axis=1).max())
+                       if found else math.nan,
+                       objective=float(result.objective) if found else math.nan)
+            rows.append(row)
+    return rows
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SurvivabilityMap:
+    """What ``survivability`` computed: ``frame`` (``COLUMNS``), the inputs, and ``exact``
+    (the label of the allocator that solves the original program, or ``None``)."""
+
+    frame: pd.DataFrame
+    scenario: Scenario
+    allocators: tuple[str, ...]
+    failure_sets: tuple[tuple[int, ...], ...]
+    grid: SurvivabilityGrid
+
+    @property
+    def exact(self) -> str | None:
+        """The first allocator whose constraint set is the original one (sqp), or None."""
+        rows = self.frame[self.frame.constraint_set == EXACT_SET]
+        return str(rows.allocator.iloc[0]) if len(rows) else None
+
+    @property
+    def inner(self) -> list[str]:
+        """The allocators that are inner approximations (socp cones, qp polyhedra)."""
+        rows = self.frame[self.frame.constraint_set.isin(INNER_SETS)]
+        return list(dict.fromkeys(rows.allocator))
+
+    def compared(self) -> pd.DataFrame:
+        """``frame`` with ``exact_feasible`` (the exact allocator's verdict at the same point
+        and failure set) and, for the inner approximations, ``agreement``: ``both`` /
+        ``neither`` feasible, ``exact_only`` (the approximation gives up a wrench the exact
+        program carries), ``inner_only`` (the exact solver missed a point the approximation
+        proves feasible: it should not happen), ``ill-posed``; ``""`` for the other
+        allocators and without an exact one."""
+        frame = self.frame.copy()
+        exact = self.exact
+        if exact is None:
+            frame["exact_feasible"] = np.nan
+            frame["agreement"] = ""
+            return frame
+        ref = frame[frame.allocator == exact].set_index(["map_name", "point", "agents"])
+        key = pd.MultiIndex.from_frame(frame[["map_name", "point", "agents"]])
+        exact_ok = ref.feasible.reindex(key).to_numpy(dtype=bool)
+        mine = frame.feasible.to_numpy(dtype=bool)
+        agreement = np.where(mine & exact_ok, "both",
+                             np.where(exact_ok, "exact_only",
+                                      np.where(mine, "inner_only", "neither")))
+        agreement = np.where(frame.status.to_numpy() == "ill-posed", "ill-posed", agreement)
+        compared = frame.constraint_set.isin(INNER_SETS).to_numpy()
+        agreement = np.where(compared, agreement, "")
+        frame["exact_feasible"] = exact_ok
+        frame["agreement"] = agreement
+        return frame
+
+    def summary(self) -> pd.DataFrame:
+        """Per (map, failure set, allocator): ``points``, ``feasible``, ``ill_posed``,
+        ``certified`` counts, ``feasible_fraction``, and for the inner approximations against
+        the exact allocator ``exact_only`` and ``inner_only`` counts (NaN otherwise)."""
+        frame = self.compared()
+        rows = []
+        keys = ["map_name", "agents", "ropes", "allocator"]
+        for key, group in frame.groupby(keys, sort=False):
+            has_exact = self.exact is not None and group.constraint_set.iloc[0] in INNER_SETS
+            rows.append({
+                **dict(zip(keys, key, strict=True)),
+                "constraint_set": group.constraint_set.iloc[0],
+                "points": len(group),
+                "feasible": int(group.feasible.sum()),
+                "ill_posed": int((group.status == "ill-posed").sum()),
+                "certified": int(group.certified.sum()),
+                "feasible_fraction": float(group.feasible.mean()),
+                "exact_only": int((group.agreement == "exact_only").sum())
+                if has_exact else math.nan,
+                "inner_only": int((group.agreement == "inner_only").sum())
+                if has_exact else math.nan,
+            })
+        return pd.DataFrame(rows)
+
+    def write(self, folder: str | os.PathLike[str], figures: bool = True) -> list[Path]:
+        """``survivability.csv``, ``survivability_summary.csv`` and (``figures``) the heat
+        maps of ``studies.failure_figures`` into ``folder``; returns the paths written."""
+        out = Path(folder)
+        paths = [write_csv(out / CSV, self.frame), write_csv(out / SUMMARY_CSV, self.summary())]
+        if figures:
+            from .failure_figures import write_survivability_figures
+
+            paths += write_survivability_figures(out / "figures", self.compared(),
+                                                 self.exact)
+        return paths
+
+
+def survivability(scenario: Scenario, allocators: Sequence[str] = ("sqp",), *,
+                  grid: SurvivabilityGrid | None = None,
+                  failure_sets: Sequence[Sequence[int]] | None = None, dask: Any = None,
+                  jobs: int = 1, progress: Callable[[int, int], None] | None = None
+                  ) -> SurvivabilityMap:
+    """The survivability map of ``scenario`` for ``allocators`` (specs); see the module
+    docstring. ``failure_sets``: agent tuples (default ``default_failure_sets(n)``); ``dask``
+    and ``jobs`` as in ``studies.executors.make_executor`` (one task per failure set);
+    ``progress(done, total)`` after each failure set."""
+    from .executors import make_executor
+
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError("scenario", type(scenario).__name__, "must be a Scenario")
+    grid = SurvivabilityGrid() if grid is None else grid
+    if not isinstance(grid, SurvivabilityGrid):
+        raise ScenarioError("grid", grid, "must be a SurvivabilityGrid")
+    specs = check_allocators(allocators)
+    n = scenario.n
+    sets = default_failure_sets(n) if failure_sets is None else check_failure_sets(
+        failure_sets, n)
+    executor = make_executor(dask, jobs)
+    points = tuple(map_points(scenario, grid))
+    data = scenario.to_dict()
+    tasks = [_SetTask(k, agents, specs, data, points) for k, agents in enumerate(sets)]
+    results: dict[int, list[dict[str, Any]]] = {}
+    with executor:
+        for task, rows, exc in executor.map_unordered(_solve_set, tasks):
+            if exc is not None:
+                raise exc
+            results[task.index] = rows
+            if progress is not None:
+                progress(len(results), len(tasks))
+    rows = [row for k in range(len(tasks)) for row in results[k]]
+    frame = pd.DataFrame([{c: row.get(c, math.nan) for c in COLUMNS} for row in rows],
+                         columns=list(COLUMNS))
+    return SurvivabilityMap(frame, scenario, specs, sets, grid)
+
+
+def load_survivability(folder: str | os.PathLike[str]) -> pd.DataFrame:
+    """``survivability.csv`` of a folder, agent labels as strings."""
+    return pd.read_csv(Path(folder) / CSV, dtype={"agents": str, "ropes": str})
+
+
+def check_allocators(specs: Any, where: str = "allocators") -> tuple[str, ...]:
+    """A non-empty list of distinct allocator specs that construct; else ``ScenarioError``
+    naming ``allocators[i]``."""
+    if isinstance(specs, str) or not isinstance(specs, Sequence) or not specs:
+        raise ScenarioError(where, specs, "must be a non-empty list of allocator specs")
+    labels: dict[str, int] = {}
+    for i, spec in enumerate(specs):
+        if not isinstance(spec, str) or not spec.strip():
+            raise ScenarioError(f"{where}[{i}]", spec, "must be an allocator spec string")
+        try:
+            label = make_allocator(spec).label
+        except AllocationError as exc:
+            raise ScenarioError(f"{where}[{i}]", spec, str(exc)) from exc
+        if label in labels:
+            raise ScenarioError(f"{where}[{i}]", spec,
+                                f"is the same allocator as {where}[{labels[label]}] ({label})")
+        labels[label] = i
+    return tuple(specs)
+
+
+def check_failure_sets(sets: Any, n: int, where: str = "failures") -> tuple[tuple[int, ...], ...]:
+    """Each entry an agent index or a list of them (0..n-1, distinct); ``ScenarioError``
+    naming ``failures[i]`` otherwise."""
+    if isinstance(sets, str) or not isinstance(sets, Sequence) or not sets:
+        raise ScenarioError(where, sets, "must be a non-empty list of agents or agent lists")
+    out: list[tuple[int, ...]] = []
+    for i, entry in enumerate(sets):
+        group = list(entry) if isinstance(entry, list | tuple) else [entry]
+        for a in group:
+            if isinstance(a, bool) or not isinstance(a, int | np.integer) or not 0 <= a < n:
+                raise ScenarioError(f"{where}[{i}]", entry,
+                                    f"agents must be integers in 0..{n - 1} (there are {n})")
+        if len(set(group)) != len(group):
+            raise ScenarioError(f"{where}[{i}]", entry, "names an agent twice")
+        key = tuple(sorted(int(a) for a in group))
+        if key in out:
+            raise ScenarioError(f"{where}[{i}]", entry, "repeats a failure set")
+        out.append(key)
+    return tuple(out)
+
+
+def print_progress(enabled: bool = True) -> Callable[[int, int], None] | None:
+    """A ``progress`` callback drawing a tqdm bar on stderr over the failure sets."""
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    bar = tqdm(desc="survivability", unit="failure set", file=sys.stderr, delay=1.0,
+               dynamic_ncols=True)
+
+    def update(done: int, total: int) -> None:
+        bar.total = total
+        bar.update(done - bar.n)
+        if done == total:
+            bar.close()
+
+    return update
+
+
+__all__ = ["COLUMNS", "MAPS", "MapPoint", "SurvivabilityGrid", "SurvivabilityMap",
+           "agents_label", "check_allocators", "check_failure_sets", "default_failure_sets",
+           "load_survivability", "map_points", "survivability"]
