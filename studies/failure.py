@@ -88,8 +88,8 @@ from .files import write_csv, write_json
 from .manifest import build_manifest, now, write_manifest
 from .scenario import FailureEvent, Scenario
 from .survivability import agents_label, check_allocators, check_failure_sets
-from .sweep_spec import RunTask, run_id
-from .sweep_worker import execute_run, failure_row, read_marker
+from .sweep_spec import RunTask, base_scenario, run_id
+from .sweep_worker import execute_run, failure_row, split_finished
 
 TOP_LEVEL = ("name", "description", "scenario", "allocators", "agents", "times", "delays",
              "kinds", "ropes", "force_limits", "overrides", "recovery")
@@ -319,7 +319,7 @@ class FailureSpec:
         if unknown:
             raise ScenarioError(unknown[0], data[unknown[0]],
                                 f"unknown key; known keys: {', '.join(TOP_LEVEL)}")
-        kwargs: dict[str, Any] = {"base": _base(data.get("scenario"), Path(folder)),
+        kwargs: dict[str, Any] = {"base": base_scenario(data.get("scenario"), Path(folder)),
                                   "source": dict(data), "name": data.get("name", default_name)}
         if "description" in data:
             kwargs["description"] = data["description"]
@@ -396,23 +396,6 @@ def _label(spec: str) -> str:
     from allocation import make_allocator
 
     return make_allocator(spec).label
-
-
-def _base(value: Any, folder: Path) -> Scenario:
-    if value is None:
-        return Scenario.paper()
-    if isinstance(value, str):
-        path = Path(value) if Path(value).is_absolute() else folder / value
-        try:
-            return Scenario.from_toml(path)
-        except ScenarioError as exc:
-            raise ScenarioError(exc.field, exc.value, f"{exc.reason} (in {path})") from exc
-    if isinstance(value, Mapping):
-        try:
-            return Scenario.from_dict(value, "")
-        except ScenarioError as exc:
-            raise ScenarioError(f"scenario.{exc.field}", exc.value, exc.reason) from exc
-    raise ScenarioError("scenario", value, "must be a scenario file name or a table")
 
 
 def _pairs(section: str, table: Any) -> tuple[tuple[str, Any], ...]:
@@ -705,15 +688,10 @@ def run_failure_study(spec: FailureSpec | str | os.PathLike[str], out: str | os.
     out = Path(out)
     runs_dir = out / "runs"
     settings = spec.recovery
-    rows: dict[str, dict[str, Any]] = {}
-    todo: list[RunTask] = []
-    for task in tasks:
-        row = None if force else read_marker(runs_dir / task.run_id)
-        if row is None:
-            todo.append(task)
-        else:
-            rows[task.run_id] = {**row, **run_metrics(runs_dir / task.run_id, task, settings,
-                                                      row)}
+    rows, todo = split_finished(tasks, runs_dir, force)
+    for task_id, row in rows.items():
+        task = next(t for t in tasks if t.run_id == task_id)
+        rows[task_id] = {**row, **run_metrics(runs_dir / task_id, task, settings, row)}
     manifest = build_manifest(
         "failure", spec=spec.to_dict(), executor=executor.description or str(dask),
         force=force, total=len(tasks),

@@ -9,8 +9,7 @@
 ``add_failure_commands(subparsers)`` adds both to the ``squadlift`` parser (the
 ``subparsers`` of ``studies.cli.build_parser``); each sets ``handler`` like the other
 commands, so ``studies.cli.main`` runs them and turns a ``ScenarioError`` (a bad spec, grid
-or option) into exit 2 with one line ``squadlift: error: <message>``. ``main(argv)`` runs
-them standalone, with the same exit codes.
+or option) into exit 2 with one line ``squadlift: error: <message>``.
 """
 
 from __future__ import annotations
@@ -22,8 +21,6 @@ import sys
 import tomllib
 from pathlib import Path
 from typing import Any
-
-from allocation import AllocationError
 
 from .assignments import parse_assignments
 from .errors import ScenarioError
@@ -198,37 +195,12 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """A ``squadlift`` parser with only these two commands (for ``main``)."""
-    parser = argparse.ArgumentParser(prog="squadlift", epilog=EXIT_CODES,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_failure_commands(parser.add_subparsers(dest="command", metavar="COMMAND"))
-    return parser
-
-
 def main(argv: list[str] | None = None) -> int:
-    """Run ``failure`` or ``survivability`` standalone (``studies.cli.main`` does the same
-    once they are added to its parser)."""
-    parser = build_parser()
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 0
-    args.argv = argv
-    try:
-        return args.handler(args)
-    except (ScenarioError, AllocationError) as exc:
-        print(f"squadlift: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
-        print(f"squadlift: error: {where}{exc.strerror or exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("squadlift: interrupted (finished runs are kept; run the same command again "
-              "to resume)", file=sys.stderr)
-        return 130
+    """``python -m studies.failure_cli ARGS`` is ``squadlift ARGS`` (the commands live in its
+    parser; this keeps the module runnable on its own)."""
+    from .cli import main as squadlift_main
+
+    return squadlift_main(argv)
 
 
 if __name__ == "__main__":

@@ -53,7 +53,7 @@ from .executors import make_executor
 from .files import write_csv
 from .manifest import build_manifest, now, read_manifest, write_manifest
 from .sweep_spec import TIMING_METRICS, RunTask, SweepSpec, metric_names
-from .sweep_worker import MARKER, execute_run, failure_row, read_marker
+from .sweep_worker import MARKER, execute_run, failure_row, read_marker, split_finished
 
 REFRESH = 1.0
 """Seconds between two refreshes of ``summary.csv`` while runs complete."""
@@ -121,14 +121,7 @@ def run_sweep(spec: SweepSpec | str | os.PathLike[str], out: str | os.PathLike[s
     out = Path(out)
     runs_dir = out / "runs"
     parameters = list(spec.parameters)
-    rows: dict[str, dict[str, Any]] = {}
-    todo: list[RunTask] = []
-    for task in tasks:
-        row = None if force else read_marker(runs_dir / task.run_id)
-        if row is None:
-            todo.append(task)
-        else:
-            rows[task.run_id] = row
+    rows, todo = split_finished(tasks, runs_dir, force)
     manifest = build_manifest(
         "sweep", spec=spec.to_dict(), parameters=parameters, metrics=list(spec.metrics),
         executor=executor.description, force=force, total=len(tasks),

@@ -248,7 +248,7 @@ class SweepSpec:
         if unknown:
             raise ScenarioError(unknown[0], data[unknown[0]],
                                 f"unknown key; known keys: {', '.join(TOP_LEVEL)}")
-        kwargs: dict[str, Any] = {"base": _base(data.get("scenario"), Path(folder)),
+        kwargs: dict[str, Any] = {"base": base_scenario(data.get("scenario"), Path(folder)),
                                   "source": dict(data),
                                   "name": data.get("name", default_name)}
         for key in ("description", "mode", "samples", "random_seed"):
@@ -331,7 +331,9 @@ def _check_str(key: str, value: Any) -> None:
         raise ScenarioError(key, value, "must be a string")
 
 
-def _base(value: Any, folder: Path) -> Scenario:
+def base_scenario(value: Any, folder: Path) -> Scenario:
+    """A spec's ``scenario`` key: ``None`` (the paper's), a TOML file name relative to the
+    spec's ``folder``, or an inline table; errors name the key."""
     if value is None:
         return Scenario.paper()
     if isinstance(value, str):

@@ -85,3 +85,18 @@ def failure_row(task: RunTask, exc: BaseException) -> dict[str, Any]:
     return {**task.row(), "status": "error",
             "error": f"{type(exc).__name__}: {exc}" or type(exc).__name__,
             **{name: math.nan for name in metric_names()}}
+
+
+def split_finished(tasks: list[RunTask], runs_dir: Path, force: bool = False
+                   ) -> tuple[dict[str, dict[str, Any]], list[RunTask]]:
+    """``(rows of the runs already complete, by run id; the tasks still to run)``; with
+    ``force`` nothing counts as complete."""
+    rows: dict[str, dict[str, Any]] = {}
+    todo: list[RunTask] = []
+    for task in tasks:
+        row = None if force else read_marker(runs_dir / task.run_id)
+        if row is None:
+            todo.append(task)
+        else:
+            rows[task.run_id] = row
+    return rows, todo
