@@ -15,6 +15,7 @@ from .rigid_body import (
     RigidBody,
     UnphysicalInertiaWarning,
     principal_moments_physical,
+    require_physical,
 )
 from .ropes import ElasticRope, IdealRope, Rope
 from .rotations import (
@@ -55,6 +56,7 @@ __all__ = [
     "check_gimbal",
     "euler_from_rotation",
     "principal_moments_physical",
+    "require_physical",
     "rotation",
     "skew",
     "thrust_attitude",

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import ModelError
 from .rotations import (
     E3,
     body_rate_map,
@@ -156,3 +157,9 @@ class RigidBody:
             finite_array(f"{self.name}.eta_dot", eta_dot, (3,)),
         )
 
+
+def require_physical(body: RigidBody) -> RigidBody:
+    """Raise ``ModelError`` when ``body``'s principal moments are unphysical (opt-in check)."""
+    if not principal_moments_physical(body.inertia):
+        raise ModelError(f"{body.name}.inertia", body.inertia, "breaks the triangle inequality")
+    return body
