@@ -10,6 +10,7 @@ infeasibility test, calls the subclass's ``_solve``, and guarantees finite force
 from __future__ import annotations
 
 import importlib
+import math
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -84,13 +85,16 @@ class Allocator(ABC):
         forces = outcome.forces
         status = outcome.status
         message = outcome.message
-        if forces is not None and not np.all(np.isfinite(forces)):
+        # one reduction in the common case; the exact test only when the sum is not finite
+        if forces is not None and not math.isfinite(float(np.sum(forces))) \
+                and not np.isfinite(forces).all():
             forces, status = None, AllocationStatus.FAILED
             message = (message + "; " if message else "") + "solver returned non-finite forces"
         if forces is None:
             forces = self.fallback(problem)
         else:
-            forces = np.where(problem.mask[:, None], forces, 0.0)
+            forces = (np.array(forces, dtype=float) if problem.all_active
+                      else np.where(problem.mask[:, None], forces, 0.0))
             if status.found:
                 self._previous = forces.copy()
         forces.setflags(write=False)

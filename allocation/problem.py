@@ -184,10 +184,15 @@ class AllocationProblem:
         """Number of ropes."""
         return self.tie_points.shape[0]
 
-    @property
+    @cached_property
     def bounded(self) -> bool:
         """Whether any active rope has a finite bound on ``|F_i|``."""
         return bool(np.any(np.isfinite(self.bounds[self.mask])))
+
+    @cached_property
+    def all_active(self) -> bool:
+        """Whether every rope is in service."""
+        return bool(self.mask.all())
 
     @cached_property
     def equality_matrix(self) -> np.ndarray:
@@ -261,17 +266,21 @@ class AllocationProblem:
         infeasibility: no rope in service while a wrench is asked; a net downward force
         (ropes only pull upward, (13)); a force larger than all bounds together.
         """
-        scale = tol * max(1.0, float(np.abs(self.wrench).max()))
-        if not self.mask.any():
-            if np.abs(self.wrench).max() > scale:
+        wrench = self.wrench.tolist()
+        biggest = max(abs(v) for v in wrench)
+        scale = tol * max(1.0, biggest)
+        if not self.all_active and not self.mask.any():
+            if biggest > scale:
                 return "no rope in service, but a non-zero wrench is asked"
             return None
-        if self.force[2] < -scale:
-            return f"net downward force f_z = {self.force[2]:.6g} N: ropes only pull upward (13)"
-        capacity = float(self.bounds[self.mask].sum())
-        if np.linalg.norm(self.force) > capacity * (1.0 + tol) + scale:
-            return (f"|f| = {np.linalg.norm(self.force):.6g} N exceeds the sum of the force "
-                    f"bounds of the ropes in service ({capacity:.6g} N)")
+        if wrench[2] < -scale:
+            return f"net downward force f_z = {wrench[2]:.6g} N: ropes only pull upward (13)"
+        if self.bounded:
+            capacity = float(self.bounds[self.mask].sum())
+            size = math.sqrt(wrench[0] ** 2 + wrench[1] ** 2 + wrench[2] ** 2)
+            if size > capacity * (1.0 + tol) + scale:
+                return (f"|f| = {size:.6g} N exceeds the sum of the force bounds of the ropes "
+                        f"in service ({capacity:.6g} N)")
         return None
 
     def _forces(self, forces: np.ndarray) -> np.ndarray:
