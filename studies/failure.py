@@ -74,7 +74,6 @@ import itertools
 import math
 import os
 import sys
-import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -88,7 +87,7 @@ from .files import write_csv, write_json
 from .manifest import build_manifest, now, write_manifest
 from .scenario import FailureEvent, Scenario
 from .survivability import agents_label, check_allocators, check_failure_sets
-from .sweep_spec import RunTask, base_scenario, run_id
+from .sweep_spec import RunTask, base_scenario, read_spec, run_id
 from .sweep_worker import execute_run, failure_row, split_finished
 
 TOP_LEVEL = ("name", "description", "scenario", "allocators", "agents", "times", "delays",
@@ -291,23 +290,8 @@ class FailureSpec:
     @classmethod
     def from_toml(cls, source: str | os.PathLike[str]) -> FailureSpec:
         """A spec file (a scenario path in it is relative to the file) or TOML text."""
-        path: Path | None = None
-        if isinstance(source, os.PathLike) or (isinstance(source, str) and "\n" not in source
-                                               and source.strip().endswith(".toml")):
-            path = Path(source)
-            try:
-                text = path.read_text(encoding="utf-8")
-            except OSError as exc:
-                raise ScenarioError("spec", str(source), f"cannot be read: {exc}") from exc
-        else:
-            text = str(source)
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError("spec", str(path) if path else "spec",
-                                f"is not valid TOML: {exc}") from exc
-        return cls.from_dict(data, path.parent if path else Path.cwd(),
-                             path.stem if path else "failure")
+        data, folder, stem = read_spec(source, "failure")
+        return cls.from_dict(data, folder, stem)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], folder: str | os.PathLike[str] = ".",

@@ -219,24 +219,8 @@ class SweepSpec:
     def from_toml(cls, source: str | os.PathLike[str]) -> SweepSpec:
         """A spec file (a path; a scenario path in it is relative to the file) or TOML text
         (relative to the working directory)."""
-        path: Path | None = None
-        if isinstance(source, os.PathLike) or (isinstance(source, str) and "\n" not in source
-                                               and source.strip().endswith(".toml")):
-            path = Path(source)
-            try:
-                text = path.read_text(encoding="utf-8")
-            except OSError as exc:
-                raise ScenarioError("spec", str(source), f"cannot be read: {exc}") from exc
-        else:
-            text = str(source)
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            where = str(path) if path else "spec"
-            raise ScenarioError("spec", where, f"is not valid TOML: {exc}") from exc
-        default_name = path.stem if path is not None else "sweep"
-        return cls.from_dict(data, path.parent if path is not None else Path.cwd(),
-                             default_name)
+        data, folder, stem = read_spec(source, "sweep")
+        return cls.from_dict(data, folder, stem)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], folder: str | os.PathLike[str] = ".",
@@ -329,6 +313,30 @@ class SweepSpec:
 def _check_str(key: str, value: Any) -> None:
     if not isinstance(value, str):
         raise ScenarioError(key, value, "must be a string")
+
+
+def read_spec(source: str | os.PathLike[str], default_name: str
+              ) -> tuple[dict[str, Any], Path, str]:
+    """A spec's ``(table, folder, name)``: from a ``.toml`` path (its folder and file stem)
+    or from TOML text (the working directory and ``default_name``); errors name the spec."""
+    path: Path | None = None
+    if isinstance(source, os.PathLike) or (isinstance(source, str) and "\n" not in source
+                                           and source.strip().endswith(".toml")):
+        path = Path(source)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ScenarioError("spec", str(source), f"cannot be read: {exc}") from exc
+    else:
+        text = str(source)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError("spec", str(path) if path else "spec",
+                            f"is not valid TOML: {exc}") from exc
+    if path is None:
+        return data, Path.cwd(), default_name
+    return data, path.parent, path.stem
 
 
 def base_scenario(value: Any, folder: Path) -> Scenario:
