@@ -86,8 +86,8 @@ from .executors import make_executor
 from .files import write_csv, write_json
 from .manifest import build_manifest, now, write_manifest
 from .scenario import FailureEvent, Scenario
-from .survivability import agents_label, check_allocators, check_failure_sets
-from .sweep_spec import RunTask, base_scenario, read_spec, run_id
+from .survivability import agents_label, check_failure_sets
+from .sweep_spec import RunTask, base_scenario, check_allocators, read_spec, run_id
 from .sweep_worker import execute_run, failure_row, split_finished
 
 TOP_LEVEL = ("name", "description", "scenario", "allocators", "agents", "times", "delays",

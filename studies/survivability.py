@@ -62,6 +62,7 @@ from dynamics.rotations import rotation
 from .errors import ScenarioError
 from .files import write_csv
 from .scenario import Scenario
+from .sweep_spec import check_allocators
 
 MAPS = ("helix", "acceleration", "attitude")
 INNER_SETS = ("inscribed", "linearized", "polyhedral")
@@ -430,26 +431,6 @@ def load_survivability(folder: str | os.PathLike[str]) -> pd.DataFrame:
     return pd.read_csv(Path(folder) / CSV, dtype={"agents": str, "ropes": str})
 
 
-def check_allocators(specs: Any, where: str = "allocators") -> tuple[str, ...]:
-    """A non-empty list of distinct allocator specs that construct; else ``ScenarioError``
-    naming ``allocators[i]``."""
-    if isinstance(specs, str) or not isinstance(specs, Sequence) or not specs:
-        raise ScenarioError(where, specs, "must be a non-empty list of allocator specs")
-    labels: dict[str, int] = {}
-    for i, spec in enumerate(specs):
-        if not isinstance(spec, str) or not spec.strip():
-            raise ScenarioError(f"{where}[{i}]", spec, "must be an allocator spec string")
-        try:
-            label = make_allocator(spec).label
-        except AllocationError as exc:
-            raise ScenarioError(f"{where}[{i}]", spec, str(exc)) from exc
-        if label in labels:
-            raise ScenarioError(f"{where}[{i}]", spec,
-                                f"is the same allocator as {where}[{labels[label]}] ({label})")
-        labels[label] = i
-    return tuple(specs)
-
-
 def check_failure_sets(sets: Any, n: int, where: str = "failures") -> tuple[tuple[int, ...], ...]:
     """Each entry an agent index or a list of them (0..n-1, distinct); ``ScenarioError``
     naming ``failures[i]`` otherwise."""
@@ -490,5 +471,5 @@ def print_progress(enabled: bool = True) -> Callable[[int, int], None] | None:
 
 
 __all__ = ["COLUMNS", "MAPS", "MapPoint", "SurvivabilityGrid", "SurvivabilityMap",
-           "agents_label", "check_allocators", "check_failure_sets", "default_failure_sets",
+           "agents_label", "check_failure_sets", "default_failure_sets",
            "load_survivability", "map_points", "survivability"]

@@ -164,7 +164,7 @@ class SweepSpec:
         _check_str("description", self.description)
         if self.mode not in MODES:
             raise ScenarioError("mode", self.mode, f"must be one of {list(MODES)}")
-        put(self, "allocators", _check_allocators(self.allocators))
+        put(self, "allocators", check_allocators(self.allocators))
         seeds = self.seeds if self.seeds is not None else (self.base.simulation.seed,)
         put(self, "seeds", _check_seeds(seeds))
         put(self, "metrics", _check_metrics(self.metrics))
@@ -358,20 +358,22 @@ def base_scenario(value: Any, folder: Path) -> Scenario:
     raise ScenarioError("scenario", value, "must be a scenario file name or a table")
 
 
-def _check_allocators(specs: Any) -> tuple[str, ...]:
+def check_allocators(specs: Any, where: str = "allocators") -> tuple[str, ...]:
+    """A non-empty list of distinct allocator specs that construct; else ``ScenarioError``
+    naming ``allocators[i]``."""
     if isinstance(specs, str) or not isinstance(specs, Sequence) or not specs:
-        raise ScenarioError("allocators", specs, "must be a non-empty list of allocator specs")
+        raise ScenarioError(where, specs, "must be a non-empty list of allocator specs")
     labels: dict[str, int] = {}
     for i, spec in enumerate(specs):
         if not isinstance(spec, str) or not spec.strip():
-            raise ScenarioError(f"allocators[{i}]", spec, "must be an allocator spec string")
+            raise ScenarioError(f"{where}[{i}]", spec, "must be an allocator spec string")
         try:
             label = make_allocator(spec).label
         except AllocationError as exc:
-            raise ScenarioError(f"allocators[{i}]", spec, str(exc)) from exc
+            raise ScenarioError(f"{where}[{i}]", spec, str(exc)) from exc
         if label in labels:
-            raise ScenarioError(f"allocators[{i}]", spec,
-                                f"is the same allocator as allocators[{labels[label]}] ({label})")
+            raise ScenarioError(f"{where}[{i}]", spec,
+                                f"is the same allocator as {where}[{labels[label]}] ({label})")
         labels[label] = i
     return tuple(specs)
 
