@@ -4,7 +4,7 @@ Measured needed for speed: qpsolvers' DAQP path re-creates, validates and conver
 problem every call (about 10 us more per sample at n = 4 on the project machine, against a
 whole-``solve`` target of 50 us) and cannot keep DAQP's working set between samples.
 
-The QP is ``allocation.qp.DenseQP`` with DAQP's infinity; the six equalities get ``sense``
+The QP is ``allocation.qp_data.DenseQP`` with DAQP's infinity; the six equalities get ``sense``
 5. Rows of a rope out of service are zero: DAQP leaves such rows out. One ``daqp.Model``
 per QP shape and mask: each sample updates ``A`` and the bounds in place and solves from the
 previous working set (DAQP's warm start: usually one iteration for a slowly varying wrench).
@@ -20,7 +20,7 @@ import daqp
 import numpy as np
 
 from .base import Outcome
-from .qp import DenseQP, QPData, QPSettings
+from .qp_data import DenseQP, QPData, QPSettings
 from .result import AllocationStatus
 
 INFINITY = 1e30

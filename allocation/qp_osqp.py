@@ -31,7 +31,7 @@ import scipy.sparse as sp
 from osqp import SolverStatus
 
 from .base import Outcome
-from .qp import QPData, QPSettings
+from .qp_data import QPData, QPSettings
 from .result import AllocationStatus
 
 INFINITY = 1e30

@@ -1,6 +1,6 @@
 """The qpsolvers backends of ``QPAllocator``: any solver of ``qpsolvers.available_solvers``.
 
-The QP is ``allocation.qp.DenseQP`` in qpsolvers' form ``min 1/2 x'Px + q'x, G x <= h,
+The QP is ``allocation.qp_data.DenseQP`` in qpsolvers' form ``min 1/2 x'Px + q'x, G x <= h,
 A x = b``: ``A, b`` the six equalities (10); ``G, h`` the faces ``-N_ik . F_i <= 0`` and the
 finite caps ``C_ij . F_i <= b_ij`` of the ropes in service (zero rows of ropes out of
 service and caps of unbounded ropes are left out: an interior-point solver cannot live with
@@ -25,7 +25,7 @@ from osqp import SolverStatus
 from qpsolvers.exceptions import QPError
 
 from .base import Outcome
-from .qp import DenseQP, QPData, QPSettings
+from .qp_data import DenseQP, QPData, QPSettings
 from .result import AllocationStatus
 
 SETTINGS: dict[str, Callable[[QPSettings], dict[str, Any]]] = {

@@ -6,7 +6,7 @@ rad/s, V_c = 0.1 m/s) for one 62.8 s turn, with the wrench a perfect load contro
 ask -- f = m (xi_ddot_r + g e3) - gust, tau_w = Q^-T (J_eta eta_ddot_r + C) -- under the
 paper's gust pulses (49) scaled by --gust (default 3, i.e. 6 N pulses) and a small attitude
 wobble (roll/pitch +-0.05 rad at 0.5 rad/s) so the geometry moves. n > 4 ropes sit on the
-perimeter of the paper's 4 m x 2 m rectangle (studies.layouts.rectangle).
+perimeter of the paper's 4 m x 2 m rectangle (studies.scenario.layouts.rectangle).
 
 Per allocator and n it prints: median and p95 of ``solve_time`` (the whole solve call), the
 failures (status not optimal/inaccurate), max equality residual, max violation of the
@@ -31,8 +31,8 @@ from allocation import AllocationProblem, make_allocator
 from dynamics.rigid_body import RigidBody
 from dynamics.rotations import world_rate_map_inverse_transpose
 from dynamics.wind import GaussianGust
-from studies.layouts import rectangle
 from studies.scenario import PAPER_TIE_POINTS
+from studies.scenario.layouts import rectangle
 
 ALLOCATORS = [
     "sqp",

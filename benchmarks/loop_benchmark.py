@@ -19,10 +19,10 @@ import warnings
 
 import pandas as pd
 
-from studies.compare import DEFAULT_ALLOCATORS
 from studies.errors import DivergenceError
+from studies.loop.closed_loop import simulate
+from studies.loop.comparison import DEFAULT_ALLOCATORS
 from studies.scenario import Scenario
-from studies.simulate import simulate
 
 METRICS = ["load_pos_rms", "load_pos_max", "load_att_max", "quad_track_rms", "rope_force_min",
            "rope_force_max", "quad_separation_min", "rope_geometry_rms", "alloc_failures",

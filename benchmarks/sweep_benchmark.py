@@ -28,9 +28,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from studies.batch.spec import SweepSpec
+from studies.batch.sweep import run_sweep
 from studies.scenario import Scenario
-from studies.sweep import run_sweep
-from studies.sweep_spec import SweepSpec
 
 ALLOCATORS = ("socp", "qp:backend=daqp")
 
@@ -46,9 +46,9 @@ def benchmark_spec(duration: float) -> SweepSpec:
 
 def warm_up() -> str:
     """On a worker: import everything a run needs and fly each allocator for 0.1 s."""
-    import studies.sweep_worker  # noqa: F401
+    import studies.batch.worker  # noqa: F401
+    from studies.loop.closed_loop import simulate
     from studies.scenario import Scenario
-    from studies.simulate import simulate
 
     tiny = Scenario.paper().with_values({"simulation.duration": 0.1})
     for spec in ALLOCATORS:

@@ -1,1 +1,41 @@
-"""studies: scenarios, the closed-loop simulation, comparisons, sweeps and the squadlift CLI."""
+"""studies: scenarios, the closed-loop simulation, batches of runs, the failure science, plots
+and the ``squadlift`` command line, one subpackage per concern.
+
+========== =================================================================================
+scenario/  the validated scenario tree (``Scenario``), its parameter sections, tie-point
+           layouts and ``--set`` assignments
+loop/      the closed loop of the paper's Figure 2 (``simulate``), its result object and the
+           side-by-side comparison of allocators
+batch/     many runs, resumable and in parallel: sweep specs, the worker, executors, manifests
+failure/   the failure study and the survivability map
+plots/     matplotlib figures drawn from saved tables
+cli/       the ``squadlift`` command, one module per subcommand
+========== =================================================================================
+
+``errors`` (``ScenarioError``, ``DivergenceError``) and ``files`` (atomic writes) are shared
+by all of them. The most used names are re-exported here, imported on first use::
+
+    from studies import Scenario, simulate
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "Scenario": "studies.scenario",
+    "simulate": "studies.loop",
+    "SimulationResult": "studies.loop",
+    "compare": "studies.loop",
+    "run_sweep": "studies.batch",
+    "run_failure_study": "studies.failure",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'studies' has no attribute {name!r}")

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from allocation import AllocationProblem, inscribed_cones
 from allocation.cones import cone_generators
 from dynamics.rotations import rotation
-from studies.layouts import rectangle as rectangle_tie_points
+from studies.scenario.layouts import rectangle as rectangle_tie_points
 
 PAPER_TIE_POINTS = np.array([[2.0, 1.0, 0.2], [2.0, -1.0, 0.2], [-2.0, -1.0, 0.2],
                              [-2.0, 1.0, 0.2]])

@@ -14,11 +14,12 @@ import pandas as pd
 import pytest
 
 from allocation import available_allocators, make_allocator
-from studies.assignments import parse_assignments, parse_value
-from studies.cli import EXAMPLE_SPECS, main
-from studies.compare import COLUMNS, run_folder_name
+from studies.batch.spec import SweepSpec
+from studies.cli import main
+from studies.cli.allocators import EXAMPLE_SPECS
+from studies.loop.comparison import COLUMNS, run_folder_name
 from studies.scenario import Scenario
-from studies.sweep_spec import SweepSpec
+from studies.scenario.assignments import parse_assignments, parse_value
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = ["--set", "simulation.duration=0.6", "--quiet"]

@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 
 from allocation.sqp import INACCURATE_TOLERANCE
+from studies.cli import main
 from studies.errors import ScenarioError
 from studies.failure import (
     CSV,
@@ -28,10 +29,9 @@ from studies.failure import (
     load_failure_table,
     run_failure_study,
 )
-from studies.failure_cli import main
+from studies.failure.survivability_map import SurvivabilityGrid, survivability
+from studies.loop.closed_loop import simulate
 from studies.scenario import FailureEvent, Scenario
-from studies.simulate import simulate
-from studies.survivability import SurvivabilityGrid, survivability
 
 FOUND = ("optimal", "inaccurate")
 

@@ -1,4 +1,4 @@
-"""The closed loop of Figure 2 (studies.simulate) on the paper's Section 7 maneuver.
+"""The closed loop of Figure 2 (studies.loop.closed_loop) on the paper's Section 7 maneuver.
 
 Bound on the load position error (ideal ropes, exact load model): the load receives the
 allocated forces, so ``m xi_ddot = f + gust - m g e3`` with ``f = m (v_xi + g e3)`` met to the
@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 from allocation import AllocationStatus, Allocator, Outcome
-from studies.compare import DEFAULT_ALLOCATORS
 from studies.errors import DivergenceError, ScenarioError
+from studies.loop.closed_loop import simulate
+from studies.loop.comparison import DEFAULT_ALLOCATORS
 from studies.scenario import Scenario
-from studies.simulate import simulate
 
 PAPER = Scenario.paper()
 TIMING = ("alloc_time", "control_time", "dynamics_time")

@@ -12,10 +12,9 @@ import math
 import numpy as np
 import pytest
 
+from studies.cli import main
 from studies.errors import ScenarioError
-from studies.failure_cli import main
-from studies.scenario import Scenario
-from studies.survivability import (
+from studies.failure.survivability_map import (
     COLUMNS,
     INNER_SETS,
     SurvivabilityGrid,
@@ -24,6 +23,7 @@ from studies.survivability import (
     map_points,
     survivability,
 )
+from studies.scenario import Scenario
 
 ALLOCATORS = ("sqp", "socp:cone=inscribed", "socp:cone=linearized", "qp:backend=daqp")
 NO_MAPS = dict(helix_samples=0, horizontal=(), vertical=(), headings=(), rolls=(), pitches=())

@@ -17,12 +17,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from studies.batch.spec import TIMING_METRICS, SweepSpec, metric_names, run_id
+from studies.batch.sweep import load_summary, run_sweep, summary_columns
+from studies.batch.worker import MARKER, TRACEBACK
 from studies.cli import main
 from studies.errors import ScenarioError
 from studies.scenario import Scenario
-from studies.sweep import load_summary, run_sweep, summary_columns
-from studies.sweep_spec import TIMING_METRICS, SweepSpec, metric_names, run_id
-from studies.sweep_worker import MARKER, TRACEBACK
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -121,7 +121,7 @@ def test_run_ids_are_stable_and_change_with_every_determining_input():
                               "[overrides]\nwind.enabled = true\nsimulation.duration = 0.3")
     assert ids == [r.run_id for r in SweepSpec.from_toml(reordered).runs()]
     # the same ids from a fresh interpreter with another hash seed
-    code = ("import sys; from studies.sweep_spec import SweepSpec; "
+    code = ("import sys; from studies.batch.spec import SweepSpec; "
             "print(' '.join(r.run_id for r in SweepSpec.from_toml(sys.stdin.read()).runs()))")
     fresh = subprocess.run([sys.executable, "-W", "ignore", "-c", code], input=SMALL,
                            capture_output=True, text=True, cwd=ROOT, check=True,
@@ -196,7 +196,7 @@ def test_rerun_skips_complete_runs_computes_missing_ones_and_force_recomputes(tm
 
 
 def test_ctrl_c_keeps_finished_runs_writes_the_summary_and_exits_130(tmp_path, monkeypatch):
-    import studies.sweep as sweep
+    import studies.batch.sweep as sweep
 
     real = sweep.execute_run
     calls = []
@@ -223,7 +223,7 @@ def test_ctrl_c_keeps_finished_runs_writes_the_summary_and_exits_130(tmp_path, m
 def test_interrupting_the_process_pool_stops_its_workers_at_once():
     import multiprocessing
 
-    from studies.executors import ProcessExecutor
+    from studies.batch.executors import ProcessExecutor
 
     before = set(multiprocessing.active_children())
     workers = []

@@ -6,7 +6,7 @@
 The spec (``FailureSpec``, TOML or Python) crosses allocators x failed agents x failure
 times x detection delays x kinds x rope models x force limits; each combination is one
 closed-loop run of the base scenario with one ``FailureEvent`` per failed agent
-(``studies.simulate`` injects it: from the failure time the plant cuts the rope or stops the
+(``studies.loop.closed_loop`` injects it: from the failure time the plant cuts the rope or stops the
 motors; from time + delay the allocator counts only on the survivors). The TOML keys::
 
     name = "failure"                     # a label (default: the file's stem)
@@ -59,9 +59,9 @@ run diverged, or the error stayed below the threshold for less than ``hold`` sec
 end of the run (nothing shows it stays there).
 
 The output folder: ``manifest.json``, ``failure.csv`` (one tidy row per run),
-``runs/<run_id>/`` (the run's files from ``studies.sweep_worker.execute_run``: timeseries,
+``runs/<run_id>/`` (the run's files from ``studies.batch.worker.execute_run``: timeseries,
 summary, scenario, the completion marker, and ``failure.json``: these metrics and the
-settings they were computed with), ``figures/`` (``studies.failure_figures``). Runs are
+settings they were computed with), ``figures/`` (``studies.plots.failure``). Runs are
 resumable exactly as sweep runs are (same run ids, markers, executors: serial, local
 processes or dask); metrics whose settings changed are recomputed from the saved time
 series without simulating again.
@@ -81,14 +81,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .errors import ScenarioError
-from .executors import make_executor
-from .files import write_csv, write_json
-from .manifest import build_manifest, now, write_manifest
-from .scenario import FailureEvent, Scenario
-from .survivability import agents_label, check_failure_sets
-from .sweep_spec import RunTask, base_scenario, check_allocators, read_spec, run_id
-from .sweep_worker import execute_run, failure_row, split_finished
+from ..batch.executors import make_executor
+from ..batch.manifest import build_manifest, now, write_manifest
+from ..batch.spec import RunTask, base_scenario, check_allocators, read_spec, run_id
+from ..batch.worker import execute_run, failure_row, split_finished
+from ..errors import ScenarioError
+from ..files import write_csv, write_json
+from ..scenario.model import FailureEvent, Scenario
+from .survivability_map import agents_label, check_failure_sets
 
 TOP_LEVEL = ("name", "description", "scenario", "allocators", "agents", "times", "delays",
              "kinds", "ropes", "force_limits", "overrides", "recovery")
@@ -489,7 +489,7 @@ def failure_metrics(ts: pd.DataFrame, failures: Sequence[FailureEvent], n: int,
                     settings: RecoverySettings | None = None, *, diverged: bool = False,
                     scenario: Scenario | None = None) -> dict[str, Any]:
     """The failure metrics of one run (module docstring) from its time series ``ts``
-    (``studies.result`` columns; only those named there are read), the ``failures`` it
+    (``studies.loop.result`` columns; only those named there are read), the ``failures`` it
     suffered, ``n`` agents, and whether it ``diverged``. Values are floats, ints or bools;
     NaN where a metric has no sample (e.g. the run ended before the failure). ``settings``
     defaults to ``RecoverySettings()``; its default floor needs the run's ``scenario``
@@ -661,9 +661,9 @@ def run_failure_study(spec: FailureSpec | str | os.PathLike[str], out: str | os.
                       progress: bool = True, figures: bool = True) -> FailureResult:
     """Run (or resume) the failure study ``spec`` into ``out``; see the module docstring.
 
-    ``dask``, ``jobs``: where runs execute (``studies.executors.make_executor``); ``force``:
+    ``dask``, ``jobs``: where runs execute (``studies.batch.executors.make_executor``); ``force``:
     recompute complete runs; ``progress``: a tqdm bar on stderr; ``figures``: draw
-    ``figures/`` at the end (``studies.failure_figures.write_failure_figures``).
+    ``figures/`` at the end (``studies.plots.failure.write_failure_figures``).
     """
     if not isinstance(spec, FailureSpec):
         spec = FailureSpec.from_toml(Path(spec))
@@ -711,7 +711,7 @@ def run_failure_study(spec: FailureSpec | str | os.PathLike[str], out: str | os.
         bar.close()
     frame = table()
     if figures and len(frame):
-        from .failure_figures import write_failure_figures
+        from ..plots.failure import write_failure_figures
 
         write_failure_figures(out / "figures", frame, runs_dir)
     write_manifest(out, {**manifest, "finished": now(), "interrupted": False,

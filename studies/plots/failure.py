@@ -32,7 +32,7 @@ from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from .files import save_figure  # noqa: E402
+from ..files import save_figure  # noqa: E402
 
 CONDITION = ("agents", "failure_time", "detection_delay", "kind", "rope_model",
              "rope_stiffness", "force_limit", "force_bound")

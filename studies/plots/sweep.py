@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from .files import save_figure  # noqa: E402
+from ..files import save_figure  # noqa: E402
 
 
 def _ok(summary: pd.DataFrame) -> tuple[pd.DataFrame, int]:

@@ -7,7 +7,7 @@ import tomllib
 from collections.abc import Sequence
 from typing import Any
 
-from .errors import ScenarioError
+from ..errors import ScenarioError
 
 
 def parse_value(text: str) -> Any:

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .files import write_csv, write_json, write_text
+from ..files import write_csv, write_json, write_text
 
 AXES = ("x", "y", "z")
 ANGLES = ("phi", "theta", "psi")

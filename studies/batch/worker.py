@@ -21,11 +21,11 @@ from typing import Any
 
 import tomli_w
 
-from .errors import DivergenceError
-from .files import write_json, write_text
-from .scenario import Scenario
-from .simulate import simulate
-from .sweep_spec import RunTask, metric_names
+from ..errors import DivergenceError
+from ..files import write_json, write_text
+from ..loop.closed_loop import simulate
+from ..scenario.model import Scenario
+from .spec import RunTask, metric_names
 
 MARKER = "done.json"
 TRACEBACK = "traceback.txt"

@@ -4,18 +4,18 @@
     result.summary            # one row per run (see below); also out/summary.csv
     result.computed, result.skipped, result.failed
 
-The spec (``studies.sweep_spec.SweepSpec``: TOML or built in Python) is expanded and every
+The spec (``studies.batch.spec.SweepSpec``: TOML or built in Python) is expanded and every
 run's scenario validated before anything runs. The output folder:
 
 - ``manifest.json``: the spec, versions, git commit, time and every run with its parameters
-  (``studies.manifest``), written before the first run and completed at the end;
+  (``studies.batch.manifest``), written before the first run and completed at the end;
 - ``summary.csv``: one tidy row per run, in the spec's order: ``run_id``, ``allocator`` (as
   written), ``allocator_label`` (canonical), ``seed``, each swept parameter (its dotted name),
   ``status`` (``ok`` / ``diverged`` / ``error``), ``error`` (the message) and every summary
   metric (``sweep_spec.metric_names()``; ``TIMING_METRICS`` measure the machine). Refreshed
   as runs complete (at most every ``REFRESH`` seconds) and at the end;
 - ``runs/<run_id>/``: the run's files, the completion marker ``done.json`` last
-  (``studies.sweep_worker``);
+  (``studies.batch.worker``);
 - ``figures/``: each metric of the spec against each swept parameter, per allocator.
 
 Resuming: runs with a marker are read, not recomputed (``force=True`` recomputes them all),
@@ -26,7 +26,7 @@ worker that dies is an ``error`` without a marker (retried next time). On Ctrl-C
 not started is cancelled, ``summary.csv`` is written with what finished, and
 ``KeyboardInterrupt`` propagates (``squadlift sweep`` exits 130).
 
-Where runs execute (``studies.executors``): ``jobs=1`` in this process; ``jobs=N`` in N local
+Where runs execute (``studies.batch.executors``): ``jobs=1`` in this process; ``jobs=N`` in N local
 processes; ``dask="local"`` on a LocalCluster of ``jobs`` single-threaded workers; ``dask=
 "tcp://host:8786"`` (or a ``distributed.Client``) on a running cluster, whose workers must
 share the output folder. The same worker function (``sweep_worker.execute_run``) runs in
@@ -48,12 +48,12 @@ from typing import Any
 
 import pandas as pd
 
-from .errors import ScenarioError
+from ..errors import ScenarioError
+from ..files import write_csv
 from .executors import make_executor
-from .files import write_csv
 from .manifest import build_manifest, now, read_manifest, write_manifest
-from .sweep_spec import TIMING_METRICS, RunTask, SweepSpec, metric_names
-from .sweep_worker import MARKER, execute_run, failure_row, read_marker, split_finished
+from .spec import TIMING_METRICS, RunTask, SweepSpec, metric_names
+from .worker import MARKER, execute_run, failure_row, read_marker, split_finished
 
 REFRESH = 1.0
 """Seconds between two refreshes of ``summary.csv`` while runs complete."""
@@ -160,7 +160,7 @@ def run_sweep(spec: SweepSpec | str | os.PathLike[str], out: str | os.PathLike[s
         bar.close()
     summary = writer.write(rows)
     if figures and len(summary):
-        from .sweep_figures import write_sweep_figures
+        from ..plots.sweep import write_sweep_figures
 
         write_sweep_figures(out / "figures", summary, parameters, spec.metrics)
     _finish(out, manifest, computed, len(tasks) - len(todo), failed, interrupted=False)
@@ -169,7 +169,7 @@ def run_sweep(spec: SweepSpec | str | os.PathLike[str], out: str | os.PathLike[s
 
 def sweep_folder_figures(folder: str | os.PathLike[str]) -> list[Path]:
     """Redraw ``figures/`` of a sweep folder from its ``summary.csv`` and manifest."""
-    from .sweep_figures import write_sweep_figures
+    from ..plots.sweep import write_sweep_figures
 
     src = Path(folder)
     summary = load_summary(src)

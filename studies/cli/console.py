@@ -76,7 +76,7 @@ def compare_table(frame: pd.DataFrame) -> str:
     """``Comparison.table`` as the console table of ``COMPARE_COLUMNS``; diverged runs are
     listed under it."""
     present = [(c, h) for c, h in COMPARE_COLUMNS if c in frame]
-    rows = [[_plain(r[c]) for c, _ in present] for _, r in frame.iterrows()]
+    rows = [[plain(r[c]) for c, _ in present] for _, r in frame.iterrows()]
     text = table(rows, [h for _, h in present])
     notes = [f"  {r.allocator}: {r.error}" for _, r in frame.iterrows()
              if isinstance(r.get("error"), str) and r.error]
@@ -85,7 +85,8 @@ def compare_table(frame: pd.DataFrame) -> str:
     return text
 
 
-def _plain(value: Any) -> Any:
+def plain(value: Any) -> Any:
+    """A numpy scalar as the Python value it holds (tables print those)."""
     return value.item() if hasattr(value, "item") else value
 
 

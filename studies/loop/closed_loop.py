@@ -52,9 +52,9 @@ from dynamics.rotations import (
 from dynamics.system import CoupledSystem, PlantInput
 from dynamics.wind import GaussianGust
 
-from .errors import DivergenceError, ScenarioError
+from ..errors import DivergenceError, ScenarioError
+from ..scenario.model import Scenario
 from .result import SimulationLog, SimulationResult, summarize
-from .scenario import Scenario
 
 E3 = np.array([0.0, 0.0, 1.0])
 

@@ -22,7 +22,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
-from .files import write_json
+from ..files import write_json
 
 VERSIONED = ("squadlift", "numpy", "scipy", "pandas", "cvxpy", "clarabel", "osqp", "daqp",
              "qpsolvers", "dask", "distributed", "matplotlib")

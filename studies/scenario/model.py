@@ -21,9 +21,9 @@ from typing import Any, Literal
 import numpy as np
 import tomli_w
 
+from ..errors import ScenarioError
+from ..files import write_text
 from . import layouts
-from .errors import ScenarioError
-from .files import write_text
 from .params import Section, param
 
 PAPER_TIE_POINTS = ((2.0, 1.0, 0.2), (2.0, -1.0, 0.2), (-2.0, -1.0, 0.2), (-2.0, 1.0, 0.2))

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ScenarioError
+from ..errors import ScenarioError
 
 
 def rectangle(n: int, length: float = 4.0, width: float = 2.0, height: float = 0.2) -> np.ndarray:

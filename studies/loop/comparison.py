@@ -17,11 +17,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from .errors import DivergenceError
-from .files import write_csv
+from ..errors import DivergenceError
+from ..files import write_csv
+from ..scenario.model import Scenario
+from .closed_loop import simulate
 from .result import SimulationResult
-from .scenario import Scenario
-from .simulate import simulate
 
 DEFAULT_ALLOCATORS = (
     "sqp",
@@ -51,7 +51,7 @@ class Comparison:
 
     def write(self, folder: str | os.PathLike[str], timeseries: bool = True) -> Path:
         """``comparison.csv`` and, per allocator, ``runs/<index>-<name>/`` (see
-        ``SimulationResult.to_csv``); figures are ``studies.figures``' business."""
+        ``SimulationResult.to_csv``); figures are ``studies.plots.run``' business."""
         out = Path(folder)
         write_csv(out / "comparison.csv", self.table)
         if timeseries:

@@ -30,7 +30,7 @@ import uuid
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from .errors import ScenarioError
+from ..errors import ScenarioError
 
 Outcome = tuple[Any, Any, BaseException | None]
 

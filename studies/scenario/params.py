@@ -16,7 +16,7 @@ import typing
 from collections.abc import Mapping
 from typing import Any, ClassVar, Literal, TypeVar, get_args, get_origin, get_type_hints
 
-from .errors import ScenarioError
+from ..errors import ScenarioError
 
 S = TypeVar("S", bound="Section")
 

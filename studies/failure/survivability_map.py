@@ -59,10 +59,10 @@ import pandas as pd
 from allocation import AllocationError, AllocationProblem, make_allocator
 from dynamics.rotations import rotation
 
-from .errors import ScenarioError
-from .files import write_csv
-from .scenario import Scenario
-from .sweep_spec import check_allocators
+from ..batch.spec import check_allocators
+from ..errors import ScenarioError
+from ..files import write_csv
+from ..scenario.model import Scenario
 
 MAPS = ("helix", "acceleration", "attitude")
 INNER_SETS = ("inscribed", "linearized", "polyhedral")
@@ -194,7 +194,7 @@ class MapPoint:
 
 def map_points(scenario: Scenario, grid: SurvivabilityGrid) -> list[MapPoint]:
     """Every point of the three maps, in order (helix, acceleration per heading, attitude)."""
-    from .simulate import ClosedLoop
+    from ..loop.closed_loop import ClosedLoop
 
     loop = ClosedLoop.build(scenario)
     mass = float(loop.load_controller.model.mass)
@@ -377,11 +377,11 @@ class SurvivabilityMap:
 
     def write(self, folder: str | os.PathLike[str], figures: bool = True) -> list[Path]:
         """``survivability.csv``, ``survivability_summary.csv`` and (``figures``) the heat
-        maps of ``studies.failure_figures`` into ``folder``; returns the paths written."""
+        maps of ``studies.plots.failure`` into ``folder``; returns the paths written."""
         out = Path(folder)
         paths = [write_csv(out / CSV, self.frame), write_csv(out / SUMMARY_CSV, self.summary())]
         if figures:
-            from .failure_figures import write_survivability_figures
+            from ..plots.failure import write_survivability_figures
 
             paths += write_survivability_figures(out / "figures", self.compared(),
                                                  self.exact)
@@ -395,9 +395,9 @@ def survivability(scenario: Scenario, allocators: Sequence[str] = ("sqp",), *,
                   ) -> SurvivabilityMap:
     """The survivability map of ``scenario`` for ``allocators`` (specs); see the module
     docstring. ``failure_sets``: agent tuples (default ``default_failure_sets(n)``); ``dask``
-    and ``jobs`` as in ``studies.executors.make_executor`` (one task per failure set);
+    and ``jobs`` as in ``studies.batch.executors.make_executor`` (one task per failure set);
     ``progress(done, total)`` after each failure set."""
-    from .executors import make_executor
+    from ..batch.executors import make_executor
 
     if not isinstance(scenario, Scenario):
         raise ScenarioError("scenario", type(scenario).__name__, "must be a Scenario")

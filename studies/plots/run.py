@@ -1,6 +1,6 @@
 """Figures as matplotlib PNGs, from saved tables (so they can be redrawn without simulating).
 
-One run (``timeseries`` columns of ``studies.result``):
+One run (``timeseries`` columns of ``studies.loop.result``):
 ``rope_forces`` (the paper's Fig. 3, gust centres marked), ``maneuver_3d`` (Fig. 4: load,
 quad-rotors and ropes at several instants), ``adaptive_weights`` (Fig. 5 and 6: W_xi, W_eta of
 quad-rotor 1), ``tracking_error`` (load position and attitude error).
@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from .files import save_figure  # noqa: E402
+from ..files import save_figure  # noqa: E402
 
 
 def _count(ts: pd.DataFrame) -> int:

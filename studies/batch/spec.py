@@ -50,10 +50,10 @@ import numpy as np
 
 from allocation import AllocationError, make_allocator
 
-from .errors import ScenarioError
+from ..errors import ScenarioError
+from ..loop.result import SimulationLog, summarize
+from ..scenario.model import Scenario
 from .manifest import package_version
-from .result import SimulationLog, summarize
-from .scenario import Scenario
 
 TOP_LEVEL = ("name", "description", "scenario", "mode", "allocators", "seeds", "samples",
              "random_seed", "metrics", "overrides", "grid", "random")
@@ -67,7 +67,7 @@ SEED_FIELD = "simulation.seed"
 
 
 def metric_names() -> tuple[str, ...]:
-    """The keys of ``studies.result.summarize``, in its order (asked of summarize itself, on a
+    """The keys of ``studies.loop.result.summarize``, in its order (asked of summarize itself, on a
     one-sample log, so that the list cannot drift from it)."""
     log = SimulationLog(1, 1, 1)
     log.count = 1

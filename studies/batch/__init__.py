@@ -1,0 +1,32 @@
+"""Many runs of the closed loop, resumable and in parallel.
+
+========================== ==================================================================
+``studies.batch.spec``      sweep specs (``SweepSpec``) and the run tasks they expand to
+``studies.batch.worker``    one run where the work is; its completion marker
+``studies.batch.executors`` serial, local-process and dask.distributed executors
+``studies.batch.sweep``     ``run_sweep``: the resumable sweep and its summary table
+``studies.batch.manifest``  ``manifest.json``: what produced a result folder
+========================== =================================================================="""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "run_sweep": ".sweep",
+    "load_summary": ".sweep",
+    "SweepResult": ".sweep",
+    "SweepSpec": ".spec",
+    "RunTask": ".spec",
+    "make_executor": ".executors",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    # imported on first use, so that ``import`` of one module stays light
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,53 @@
+"""``squadlift sweep``: many runs from a sweep spec, resumable, in parallel."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .options import EXIT_CODES, FORMATTER, jobs, parallel_options, quiet_options
+
+
+def register(sub) -> None:
+    """Add ``sweep`` to ``sub`` (the ``add_subparsers()`` of the ``squadlift`` parser)."""
+    swp = sub.add_parser(
+        "sweep", parents=[quiet_options(), parallel_options()], formatter_class=FORMATTER,
+        epilog=EXIT_CODES, help="many runs from a sweep spec, resumable, in parallel",
+        description="Run the sweep of SPEC.toml (see studies.batch.spec and "
+        "examples/gust_sweep.toml): manifest.json, summary.csv (one row per run), "
+        "runs/<run_id>/ and figures/. Running it again computes only the runs not yet "
+        "complete; Ctrl-C or kill -9 keeps every finished run.")
+    swp.add_argument("spec", metavar="SPEC.toml", help="the sweep spec file")
+    swp.add_argument("--out", default=None, metavar="DIR",
+                     help="output folder (default: results/sweeps/<spec name>)")
+    swp.add_argument("--force", action="store_true",
+                     help="recompute every run, complete or not")
+    swp.set_defaults(handler=cmd_sweep)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from ..batch.spec import SweepSpec
+    from ..batch.sweep import run_sweep
+    from .console import table
+
+    spec = SweepSpec.from_toml(Path(args.spec))
+    out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
+    result = run_sweep(spec, out, dask=args.dask, jobs=jobs(args), force=args.force,
+                       progress=not args.quiet)
+    summary = result.summary
+    print(f"{spec.name}: {len(summary)} runs ({result.computed} computed, {result.skipped} "
+          f"already complete, {result.failed} of those computed not ok)")
+    rows = []
+    for label, group in summary.groupby("allocator", sort=False):
+        ok = group[group.status == "ok"]
+        rows.append([label, int((group.status == "ok").sum()),
+                     int((group.status == "diverged").sum()),
+                     int((group.status == "error").sum()),
+                     float(ok.load_pos_rms.mean()) if len(ok) else float("nan"),
+                     float(ok.solve_time_median.median() * 1e3) if len(ok) else float("nan")])
+    print(table(rows, ["allocator", "ok", "diverged", "error", "mean pos rms m",
+                       "solve med ms"]))
+    for _, row in summary[summary.status == "error"].head(5).iterrows():
+        print(f"  error in {row.run_id} ({row.allocator}): {row.error}")
+    print(f"wrote {out}")
+    return 1 if (summary.status == "error").any() else 0

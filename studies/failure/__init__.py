@@ -1,0 +1,36 @@
+"""The failure science: agents fail mid-maneuver; which failures stay feasible.
+
+================================ ============================================================
+``studies.failure.study``         the failure study (``FailureSpec``, ``run_failure_study``)
+``studies.failure.survivability_map`` the survivability map (``survivability``)
+================================ ============================================================"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "FailureSpec": ".study",
+    "RecoverySettings": ".study",
+    "FailureResult": ".study",
+    "run_failure_study": ".study",
+    "load_failure_table": ".study",
+    "failure_metrics": ".study",
+    "gust_error_bound": ".study",
+    "FAILURE_COLUMNS": ".study",
+    "CSV": ".study",
+    "METRICS_FILE": ".study",
+    "SurvivabilityGrid": ".survivability_map",
+    "survivability": ".survivability_map",
+    "load_survivability": ".survivability_map",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    # imported on first use, so that ``import`` of one module stays light
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,31 @@
+"""The closed loop of the paper's Figure 2 and what it returns.
+
+======================== ====================================================================
+``studies.loop.closed_loop`` ``simulate(scenario, allocator)`` and the ``ClosedLoop`` it steps
+``studies.loop.result``   ``SimulationResult`` (time series, summary metrics, files)
+``studies.loop.comparison`` several allocators in the same loop, side by side (``compare``)
+======================== ===================================================================="""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "simulate": ".closed_loop",
+    "ClosedLoop": ".closed_loop",
+    "SimulationResult": ".result",
+    "SimulationLog": ".result",
+    "compare": ".comparison",
+    "Comparison": ".comparison",
+    "DEFAULT_ALLOCATORS": ".comparison",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    # imported on first use, so that ``import`` of one module stays light
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,29 @@
+"""Figures as matplotlib PNGs, drawn from saved tables (so they can be redrawn without simulating).
+
+========================== ==================================================================
+``studies.plots.run``       one run and a comparison of allocators
+``studies.plots.sweep``     a sweep's summary table
+``studies.plots.failure``   the failure study and the survivability map
+========================== =================================================================="""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "write_run_figures": ".run",
+    "write_comparison_figures": ".run",
+    "write_sweep_figures": ".sweep",
+    "write_failure_figures": ".failure",
+    "write_survivability_figures": ".failure",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    # imported on first use, so that ``import`` of one module stays light
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

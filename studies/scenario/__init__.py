@@ -1,0 +1,33 @@
+"""The scenario: every parameter of a simulation in one validated tree of frozen sections.
+
+========================= ===================================================================
+``studies.scenario.model``        ``Scenario`` and its sections (load, quad, rope, ...)
+``studies.scenario.params``       the validated-section mechanism (``Section``, ``param``)
+``studies.scenario.layouts``      tie-point layouts (``rectangle``, ``ellipse``)
+``studies.scenario.assignments``  ``--set KEY=VALUE`` parsing
+========================= ===================================================================
+"""
+
+from .model import (
+    BOX_INERTIA,
+    PAPER_TIE_POINTS,
+    AdaptiveSection,
+    AllocationSection,
+    FailureEvent,
+    LoadControlSection,
+    LoadSection,
+    ModelSection,
+    QuadControlSection,
+    QuadSection,
+    RopeSection,
+    Scenario,
+    SimulationSection,
+    TrajectorySection,
+    WindSection,
+)
+
+__all__ = [
+    "BOX_INERTIA", "PAPER_TIE_POINTS", "AdaptiveSection", "AllocationSection", "FailureEvent",
+    "LoadControlSection", "LoadSection", "ModelSection", "QuadControlSection", "QuadSection",
+    "RopeSection", "Scenario", "SimulationSection", "TrajectorySection", "WindSection",
+]
