@@ -4,7 +4,9 @@ Every allocator answers the same ``solve(problem) -> Allocation`` call (as CASPR
 inverse-dynamics solvers answer ``resolve``), keeps its warm start and solver workspace
 between calls (the paper starts each sample from the previous solution) and forgets them on
 ``reset()``. ``solve`` is a template: it times the whole call, applies the problem's exact
-infeasibility test, calls the subclass's ``_solve``, and guarantees finite forces.
+infeasibility test, calls the subclass's ``_solve``, and guarantees finite forces. When the
+exact program has no answer and the problem asks for a prioritised wrench, it runs the
+subclass's ``_least_residual`` phases (``allocation.priority``).
 """
 
 from __future__ import annotations
@@ -74,14 +76,15 @@ class Allocator(ABC):
         if reason is not None:
             outcome = Outcome(None, AllocationStatus.INFEASIBLE, 0, reason)
         else:
-            try:
-                outcome = self._solve(problem)
-            except AllocationError:
-                raise
-            except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
-                # a solver's own exception never leaks through the abstraction
-                outcome = Outcome(None, AllocationStatus.FAILED, 0,
-                                  f"{type(exc).__name__}: {exc}")
+            outcome = _guarded(self._solve, problem)
+        if problem.priority != "exact" and not outcome.status.found:
+            # the closest wrench the hard constraints allow (allocation.priority)
+            from .priority import prioritised
+
+            closest = _guarded(lambda p: prioritised(self, p, outcome), problem)
+            outcome = closest if closest.forces is not None else Outcome(
+                None, outcome.status, outcome.iterations + closest.iterations,
+                f"{outcome.message}; no prioritised wrench: {closest.message}")
         forces = outcome.forces
         status = outcome.status
         message = outcome.message
@@ -95,7 +98,7 @@ class Allocator(ABC):
         else:
             forces = (np.array(forces, dtype=float) if problem.all_active
                       else np.where(problem.mask[:, None], forces, 0.0))
-            if status.found:
+            if status.usable:
                 self._previous = forces.copy()
         forces.setflags(write=False)
         objective = problem.objective(forces)
@@ -148,6 +151,29 @@ class Allocator(ABC):
 
     def _reset(self) -> None:  # noqa: B027 - optional hook
         """Drop solver workspaces (override when the allocator keeps one)."""
+
+    def _least_residual(self, problem: AllocationProblem, force: np.ndarray | None,
+                        start: np.ndarray | None) -> Outcome:
+        """The residual phase of a prioritised wrench (``allocation.priority``).
+
+        With ``force`` ``None``: forces that keep every hard constraint of this allocator
+        and minimise ``|sum F_i - f|``. With ``force`` ``(3,)``: forces with
+        ``sum F_i = force`` that minimise ``|sum (R p_i) x F_i - tau|``; ``start``
+        ``(n, 3)`` is the force phase's answer (it meets that equality). Allocators
+        override it; this default has none (``FAILED``).
+        """
+        return Outcome(None, AllocationStatus.FAILED, 0,
+                       f"{self.name} has no prioritised wrench")
+
+
+def _guarded(call: Any, problem: AllocationProblem) -> Outcome:
+    """``call(problem)``; a solver's own exception never leaks through the abstraction."""
+    try:
+        return call(problem)
+    except AllocationError:
+        raise
+    except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
+        return Outcome(None, AllocationStatus.FAILED, 0, f"{type(exc).__name__}: {exc}")
 
 
 def available_allocators() -> list[str]:

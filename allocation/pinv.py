@@ -74,3 +74,12 @@ class PinvAllocator(Allocator):
 
     def options(self) -> dict[str, object]:
         return {}
+
+    def _least_residual(self, problem: AllocationProblem, force: np.ndarray | None,
+                        start: np.ndarray | None) -> Outcome:
+        """Bounded least squares: ``min |A_r F - r|^2`` with ``|F_i| <= max_force_i``
+        (``allocation.priority_clarabel``); (12)-(13) stay ignored, as in ``_solve``."""
+        from .priority_clarabel import least_residual
+
+        return least_residual(problem, force, cone_rows=None, upward=False, epigraph=False,
+                              tolerance=min(self.tolerance, 1e-9))

@@ -31,6 +31,7 @@ from functools import cached_property
 import numpy as np
 
 from .errors import AllocationError
+from .priority_settings import check_priority
 
 E3 = np.array([0.0, 0.0, 1.0])
 _EYE = np.eye(3)
@@ -98,6 +99,11 @@ class AllocationProblem:
     tie_break : float
         Weight (1/N, >= 0) of ``1/2 sum |F_i|^2`` added to (14); see the module docstring.
         Allocators whose cost is already strictly convex (``qp``, ``pinv``) ignore it.
+    priority : "exact" | "force-first"
+        What an allocator answers when its program has no solution (``allocation.priority``):
+        ``"exact"`` (default) reports ``infeasible``; ``"force-first"`` keeps every hard
+        constraint and returns the forces closest to (10), force first, then torque, with
+        status ``degraded``. A feasible program's answer is the same under both.
     """
 
     tie_points: np.ndarray
@@ -109,6 +115,7 @@ class AllocationProblem:
     max_force: float | np.ndarray | None = None
     active: np.ndarray | None = None
     tie_break: float = 0.0
+    priority: str = "exact"
     # derived on construction
     arms: np.ndarray = field(init=False, repr=False)
     """``R p_i`` ``(n, 3)``: world-frame lever arms of the tie points."""
@@ -155,6 +162,7 @@ class AllocationProblem:
         tie_break = _scalar("tie_break", self.tie_break)
         if tie_break < 0:
             raise AllocationError("tie_break", self.tie_break, "must be >= 0")
+        check_priority(self.priority)
 
         arms = pts @ rot.T
         axes = arms - r_o * E3

@@ -249,6 +249,13 @@ class QPAllocator(Allocator):
     def _reset(self) -> None:
         self._backend.reset()
 
+    def _least_residual(self, problem: AllocationProblem, force: np.ndarray | None,
+                        start: np.ndarray | None) -> Outcome:
+        """A quadratic residual over the polyhedral set (``allocation.qp_priority``)."""
+        from .qp_priority import qp_least_residual
+
+        return qp_least_residual(self, problem, force, start)
+
     def options(self) -> dict[str, Any]:
         opts: dict[str, Any] = {"backend": self.settings.backend, "faces": self.settings.faces}
         for key in ("weights", "cap", "eps_abs", "eps_rel", "max_iterations", "polish"):

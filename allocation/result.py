@@ -19,17 +19,29 @@ class AllocationStatus(StrEnum):
       bound the allocator cannot enforce exactly); the forces are usable;
     - ``INFEASIBLE``: no forces satisfy the allocator's constraint set (proved by the
       solver's certificate or by ``AllocationProblem.infeasibility_certificate``);
-    - ``FAILED``: the solver broke down or hit a limit without an answer.
+    - ``FAILED``: the solver broke down or hit a limit without an answer;
+    - ``DEGRADED``: the exact program has no solution, and the problem asked for a
+      prioritised wrench (``AllocationProblem.priority``): the forces keep every hard
+      constraint of the allocator and come as close to (10) as they can, force first, then
+      torque (``Allocation.residual_force``, ``residual_torque``). Usable, not ``found``.
     """
 
     OPTIMAL = "optimal"
     INACCURATE = "inaccurate"
     INFEASIBLE = "infeasible"
     FAILED = "failed"
+    DEGRADED = "degraded"
 
     @property
     def found(self) -> bool:
+        """Whether the exact program was solved (``optimal`` or ``inaccurate``)."""
         return self in (AllocationStatus.OPTIMAL, AllocationStatus.INACCURATE)
+
+    @property
+    def usable(self) -> bool:
+        """Whether the forces are this sample's own answer (``found`` or ``degraded``), so a
+        loop should fly them rather than an older answer."""
+        return self.found or self is AllocationStatus.DEGRADED
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,6 +70,30 @@ class Allocation:
     def found(self) -> bool:
         """Whether ``forces`` solve the allocator's program (``optimal`` or ``inaccurate``)."""
         return self.status.found
+
+    @property
+    def usable(self) -> bool:
+        """Whether ``forces`` answer THIS problem (``found`` or ``degraded``); see
+        ``AllocationStatus.usable``."""
+        return self.status.usable
+
+    @cached_property
+    def residual(self) -> np.ndarray:
+        """``(sum F_i - f, sum (R p_i) x F_i - tau)`` ``(6,)`` of ``forces`` (N, N m): what
+        the ropes miss of the wrench asked (about zero unless ``degraded`` or not found)."""
+        out = self.problem.residual(self.forces)
+        out.setflags(write=False)
+        return out
+
+    @property
+    def residual_force(self) -> np.ndarray:
+        """The force part of ``residual`` ``(3,)``, N."""
+        return self.residual[:3]
+
+    @property
+    def residual_torque(self) -> np.ndarray:
+        """The torque part of ``residual`` ``(3,)``, N m (world frame)."""
+        return self.residual[3:]
 
     @cached_property
     def violations(self) -> Violations:

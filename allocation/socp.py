@@ -239,6 +239,13 @@ class SOCPAllocator(Allocator):
         assert best is not None
         return _with(best, iterations, best.message)
 
+    def _least_residual(self, problem: AllocationProblem, force: np.ndarray | None,
+                        start: np.ndarray | None) -> Outcome:
+        """An epigraph cone on the residual (``allocation.socp_priority``)."""
+        from .socp_priority import socp_least_residual
+
+        return socp_least_residual(self, problem, force)
+
     def _outcome(self, problem: AllocationProblem, rows: ConeRows, what: str) -> Outcome:
         """Solve once with cone rows ``rows`` and read the solver's status."""
         data = sample_data(problem, rows)

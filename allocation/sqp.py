@@ -98,6 +98,7 @@ class SQPAllocator(Allocator):
         self.warm_start = bool(warm_start)
         self._workspace: _Workspace | None = None
         self._workspace_key: tuple | None = None
+        self._torque_phase: tuple[tuple[int, int], SLSQPDriver] | None = None
 
     def options(self) -> dict[str, object]:
         """The options that differ from the defaults (so the default label is ``sqp``)."""
@@ -138,6 +139,20 @@ class SQPAllocator(Allocator):
                            f"the wrench has a component of {program.unreachable:.3g} outside "
                            "what they can produce")
         return _Session(self, problem, program, work).solve()
+
+    def _least_residual(self, problem: AllocationProblem, force: np.ndarray | None,
+                        start: np.ndarray | None) -> Outcome:
+        """A residual phase of SLSQP (``allocation.sqp_priority``)."""
+        from .sqp_priority import sqp_least_residual
+
+        return sqp_least_residual(self, problem, force, start)
+
+    def _priority_driver(self, nv: int, mineq: int) -> SLSQPDriver:
+        """An SLSQP workspace with three equality rows (the torque phase), kept per size."""
+        key = (nv, mineq)
+        if self._torque_phase is None or self._torque_phase[0] != key:
+            self._torque_phase = (key, SLSQPDriver(nv, 3, mineq))
+        return self._torque_phase[1]
 
     def _workspace_for(self, problem: AllocationProblem) -> _Workspace:
         key = RopeLayout.key(problem)

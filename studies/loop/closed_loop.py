@@ -209,7 +209,7 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
             try:
                 problem = AllocationProblem(tie, rot, cmd.force, cmd.torque,
                                             alloc.sphere_height, alloc.sphere_radius, bound,
-                                            active, alloc.tie_break)
+                                            active, alloc.tie_break, alloc.priority)
             except AllocationError as exc:
                 # the load tilted so far that a tie point entered the sphere: (12) has no
                 # meaning there; record it as a status and fly on the last good forces
@@ -217,7 +217,7 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
             else:
                 result = solver.solve(problem)
             a1 = time.perf_counter()
-            if result.found:
+            if result.usable:  # found, or degraded: this sample's own answer
                 forces = result.forces
                 last_good = forces
             else:
@@ -268,6 +268,7 @@ class IllPosed:
     message: str
     status: str = "ill-posed"
     found: bool = False
+    usable: bool = False
     iterations: int = 0
     objective: float = float("nan")
 
@@ -302,7 +303,8 @@ def _initial_state(loop: ClosedLoop, solver: Allocator) -> tuple[np.ndarray, np.
     _, _, active = failure_masks(s, 0.0)
     problem = AllocationProblem(loop.tie_points, rot, cmd.force, cmd.torque,
                                 s.allocation.sphere_height, s.allocation.sphere_radius,
-                                s.rope_force_bound(), active, s.allocation.tie_break)
+                                s.rope_force_bound(), active, s.allocation.tie_break,
+                                s.allocation.priority)
     result = solver.solve(problem)
     if not result.found:
         raise ScenarioError("scenario", s.name, "the first sample's wrench has no allocation "

@@ -116,6 +116,10 @@ class AllocationSection(Section):
             "the diagonal pairs costs the same) and the answer slides until a rope goes slack; "
             "+0.005 sum |F|^2 picks the balanced split, raising (14) by ~4e-6 relative; 0 = "
             "the paper verbatim")
+    priority: Literal["exact", "force-first"] = param(
+        "exact", why="'exact' = the paper: a wrench the ropes cannot meet is infeasible and the "
+                     "loop holds the last good forces; 'force-first': the closest wrench, force "
+                     "before torque, every hard constraint kept (status degraded)")
 
 
 @dataclasses.dataclass(frozen=True)

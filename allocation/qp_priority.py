@@ -1,0 +1,87 @@
+"""``qp``'s residual phases of a prioritised wrench (``allocation.priority``): a QUADRATIC
+residual over the allocator's own polyhedral set, solved by the allocator's own solver.
+
+    minimise    1/2 |A_r F - r|^2 + REGULARISATION / 2 sum_i w_i |F_i|^2
+    subject to  N_ik . F_i >= 0 (faces), C_ij . F_i <= b_ij (caps), [sum F_i = f*]
+
+``A_r F - r`` is the force residual ``sum F_i - f`` (force phase) or the torque residual
+(torque phase, with the zero-cone row ``sum F_i = f*``). Variables are the ropes in service,
+divided by ``scale = max(1, |f|_inf)``. It goes through qpsolvers with the allocator's solver
+(``osqp``, ``daqp``, or the named qpsolvers backend) and its tolerances; the regularisation
+keeps the Hessian positive definite for the active-set solvers.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import TYPE_CHECKING
+
+import numpy as np
+import qpsolvers
+from qpsolvers.exceptions import QPError
+
+from .base import Outcome
+from .problem import AllocationProblem
+from .qp_qpsolvers import SETTINGS, _iterations, _status
+from .result import AllocationStatus
+from .sqp_layout import equality_blocks
+
+if TYPE_CHECKING:
+    from .qp import QPAllocator
+
+REGULARISATION = 1e-7
+"""Weight of the allocator's cost ``1/2 sum w_i |F_i / scale|^2`` in each phase."""
+
+
+def qp_least_residual(allocator: QPAllocator, problem: AllocationProblem,
+                      force: np.ndarray | None, start: np.ndarray | None) -> Outcome:
+    """``Allocator._least_residual`` for ``qp``; ``start`` ``(n, 3)`` warm-starts it."""
+    settings = allocator.settings
+    data = allocator.data(problem)
+    act = np.flatnonzero(problem.mask)
+    k, n = act.size, problem.n
+    if k == 0:
+        return Outcome(np.zeros((n, 3)), AllocationStatus.OPTIMAL, 0, "no rope in service")
+    scale = max(1.0, float(np.abs(problem.force).max()))
+    blocks = equality_blocks(problem.arms[act]).reshape(6, 3 * k)
+    if force is None:
+        a_r, r = blocks[:3], problem.force / scale
+        eq_a = eq_b = None
+    else:
+        a_r, r = blocks[3:], problem.torque / scale
+        eq_a, eq_b = blocks[:3], np.asarray(force, dtype=float) / scale
+    nf = 3 * k
+    g_rows, h_vals = [], []
+    for pos, j in enumerate(act):
+        cols = slice(3 * pos, 3 * pos + 3)
+        faces = np.zeros((data.n_faces, nf))
+        faces[:, cols] = -data.faces[j]
+        g_rows.append(faces)
+        h_vals.append(np.zeros(data.n_faces))
+        finite = np.isfinite(data.cap_bounds[j])
+        if finite.any():
+            caps = np.zeros((int(finite.sum()), nf))
+            caps[:, cols] = data.caps[j][finite]
+            g_rows.append(caps)
+            h_vals.append(data.cap_bounds[j][finite] / scale)
+    weights = np.repeat(data.weights[act], 3)
+    qp = qpsolvers.Problem(P=a_r.T @ a_r + REGULARISATION * np.diag(weights), q=-a_r.T @ r,
+                           G=np.vstack(g_rows), h=np.concatenate(h_vals), A=eq_a, b=eq_b)
+    solver = settings.solver
+    keywords = {"verbose": False, **SETTINGS.get(solver, lambda _: {})(settings)}
+    initvals = None if start is None else (np.asarray(start)[act] / scale).ravel()
+    what = "force" if force is None else "torque"
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            solution = qpsolvers.solve_problem(qp, solver=solver, initvals=initvals, **keywords)
+    except QPError as exc:
+        return Outcome(None, AllocationStatus.FAILED, 0,
+                       f"{what} residual by qpsolvers/{solver}: {type(exc).__name__}: {exc}")
+    status, detail = _status(solver, solution)
+    text = f"{what} residual by qpsolvers/{solver}: {detail}"
+    if not status.found or solution.x is None:
+        return Outcome(None, status, _iterations(solution), text)
+    out = np.zeros((n, 3))
+    out[act] = np.asarray(solution.x, dtype=float).reshape(k, 3) * scale
+    return Outcome(out, status, _iterations(solution), text)

@@ -1,0 +1,181 @@
+"""The prioritised wrench: exact answers unchanged when feasible; when not, the force residual
+is zero where the force alone is achievable and the torque residual is minimised, in every
+allocator, against a brute-force multi-start reference over the same hard set."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from allocation import AllocationError, AllocationStatus, inscribed_cones, make_allocator
+from allocation.qp import QPAllocator
+from tests.strategies import LOAD_WEIGHT, paper_problem
+
+SPECS = ["sqp", "socp:cone=inscribed", "socp:cone=linearized", "qp:backend=osqp",
+         "qp:backend=daqp", "pinv"]
+CUT = np.array([False, True, True, True])
+
+# (name, problem keywords) of wrenches the exact programs cannot meet
+INFEASIBLE = {
+    # rope 1 cut: the centre of mass lies over the p2-p4 diagonal; the weight is liftable,
+    # a moment about that diagonal is not (within the bound)
+    "cut_hover": dict(torque=(1.0, -0.5, 0.0), max_force=20.0, active=CUT),
+    "cut_tilted": dict(force=(3.0, -2.0, LOAD_WEIGHT), torque=(0.5, 0.0, 0.2),
+                       eta=(0.05, -0.03, 0.2), max_force=20.0, active=CUT),
+    # more than the four bounds can lift: the force itself is out of reach
+    "overload": dict(force=(10.0, 0.0, 100.0), torque=(1.0, -2.0, 0.0), max_force=20.0),
+}
+
+
+def hard_set(spec: str, problem):
+    """``(ineq(F) >= 0 rows, description)`` of the allocator's hard constraints on the ropes in
+    service ``F`` ``(k, 3)``, written independently of the allocators' code."""
+    act = np.flatnonzero(problem.mask)
+    bounds = problem.bounds[act]
+    rows = []
+    if spec == "sqp":
+        unit = problem.axes[act] / problem.axis_norms[act, None]
+        keep = 1.0 - (problem.sphere_radius / problem.axis_norms[act]) ** 2
+        rows.append(lambda f: keep * (f * f).sum(1) - ((f * unit).sum(1)) ** 2)  # (12)
+        rows.append(lambda f: f[:, 2])  # (13)
+    elif spec.startswith("socp"):
+        cones = inscribed_cones(problem)  # a fresh linearized socp starts on these
+        d, cos_g = cones.axes[act], np.cos(cones.half_angles[act])
+        rows.append(lambda f: (f * d).sum(1))
+        rows.append(lambda f: ((f * d).sum(1)) ** 2 - cos_g**2 * (f * f).sum(1))
+        rows.append(lambda f: f[:, 2])
+    elif spec.startswith("qp"):
+        data = QPAllocator(backend=spec.split("=")[1]).data(problem)
+        faces, caps, tops = data.faces[act], data.caps[act], data.cap_bounds[act]
+        rows.append(lambda f: np.einsum("kfj,kj->kf", faces, f).ravel())
+        if caps.shape[1]:
+            rows.append(lambda f: (tops - np.einsum("kcj,kj->kc", caps, f)).ravel())
+        bounds = np.full(act.size, np.inf)  # the caps are the qp's bound
+    finite = np.isfinite(bounds)
+    if finite.any():
+        rows.append(lambda f: bounds[finite] ** 2 - (f[finite] ** 2).sum(1))
+
+    def ineq(x):
+        f = x.reshape(-1, 3)
+        return np.concatenate([np.atleast_1d(r(f)) for r in rows])
+
+    return ineq
+
+
+def reference(spec: str, problem, starts: int = 12, seed: int = 0):
+    """Lexicographic least residuals ``(|force miss|, |torque miss|)`` by SLSQP from many
+    random starts (scipy's public ``minimize``)."""
+    rng = np.random.default_rng(seed)
+    act = np.flatnonzero(problem.mask)
+    k = act.size
+    arms = problem.arms[act]
+    ineq = hard_set(spec, problem)
+    axes = inscribed_cones(problem).axes[act]
+    cap = float(np.where(np.isfinite(problem.bounds[act]), problem.bounds[act], 60.0).min())
+
+    def force_res(x):
+        return x.reshape(k, 3).sum(0) - problem.force
+
+    def torque_res(x):
+        return np.cross(arms, x.reshape(k, 3)).sum(0) - problem.torque
+
+    cons = [{"type": "ineq", "fun": ineq}]
+    best1 = []
+    for _ in range(starts):
+        dirs = axes + 0.3 * rng.standard_normal((k, 3))
+        x0 = (dirs / np.linalg.norm(dirs, axis=1)[:, None]
+              * rng.uniform(0.05, 0.9, (k, 1)) * cap).ravel()
+        res = minimize(lambda x: force_res(x) @ force_res(x), x0, method="SLSQP",
+                       constraints=cons, options={"ftol": 1e-14, "maxiter": 500})
+        if ineq(res.x).min() > -1e-6:
+            best1.append((float(np.linalg.norm(force_res(res.x))), res.x))
+    best1.sort(key=lambda item: item[0])
+    force_miss = best1[0][0]
+    target = problem.force if force_miss < 1e-5 * max(1.0, np.abs(problem.force).max()) \
+        else best1[0][1].reshape(k, 3).sum(0)
+    cons2 = cons + [{"type": "eq", "fun": lambda x: x.reshape(k, 3).sum(0) - target}]
+    torque_miss = np.inf
+    for _, x0 in best1[:6]:
+        res = minimize(lambda x: torque_res(x) @ torque_res(x), x0, method="SLSQP",
+                       constraints=cons2, options={"ftol": 1e-14, "maxiter": 500})
+        ok = ineq(res.x).min() > -1e-6 and np.abs(
+            res.x.reshape(k, 3).sum(0) - target).max() < 1e-6
+        if ok:
+            torque_miss = min(torque_miss, float(np.linalg.norm(torque_res(res.x))))
+    return force_miss, torque_miss
+
+
+@pytest.mark.parametrize("case", sorted(INFEASIBLE))
+@pytest.mark.parametrize("spec", SPECS)
+def test_prioritised_wrench_matches_a_brute_force_reference(spec, case):
+    problem = paper_problem(**INFEASIBLE[case], tie_break=0.01, priority="force-first")
+    answer = make_allocator(spec).solve(problem)
+    ref_force, ref_torque = reference(spec, problem)
+    force_miss = float(np.linalg.norm(answer.residual_force))
+    torque_miss = float(np.linalg.norm(answer.residual_torque))
+    tol = 2e-3 * max(1.0, float(np.abs(problem.wrench).max()))
+    assert answer.usable
+    if case == "overload" or spec.startswith(("socp", "qp")):  # out of their reach
+        assert ref_force > tol or ref_torque > tol
+    if ref_force <= tol and ref_torque <= tol:  # this allocator's set can meet it exactly
+        assert answer.found, answer.message
+        assert np.abs(answer.residual).max() <= tol
+        return
+    assert answer.status is AllocationStatus.DEGRADED, answer.message
+    assert not answer.found
+    if ref_force <= tol:
+        assert force_miss <= 1e-6 * max(1.0, np.abs(problem.force).max()), answer.message
+    else:
+        assert force_miss == pytest.approx(ref_force, rel=1e-3, abs=tol)
+    assert torque_miss <= ref_torque + tol, (torque_miss, ref_torque)
+    assert torque_miss >= ref_torque - tol, (torque_miss, ref_torque)
+    # every hard constraint holds
+    assert hard_set(spec, problem)(answer.forces[problem.mask].ravel()).min() >= -tol
+    assert np.all(answer.forces[~problem.mask] == 0.0)
+
+
+FEASIBLE = {
+    "hover": dict(),
+    "tilted": dict(force=(2.0, -1.0, LOAD_WEIGHT), torque=(0.3, -0.2, 0.1),
+                   eta=(0.05, 0.02, 0.4), max_force=30.0),
+}
+
+
+@pytest.mark.parametrize("case", sorted(FEASIBLE))
+@pytest.mark.parametrize("spec", SPECS)
+def test_a_feasible_wrench_gets_the_same_answer_with_or_without_priority(spec, case):
+    exact = make_allocator(spec).solve(paper_problem(**FEASIBLE[case], tie_break=0.01))
+    prior = make_allocator(spec).solve(paper_problem(**FEASIBLE[case], tie_break=0.01,
+                                                     priority="force-first"))
+    assert exact.found and prior.status is exact.status
+    np.testing.assert_array_equal(prior.forces, exact.forces)
+
+
+@pytest.mark.parametrize("spec", SPECS)
+def test_without_priority_an_infeasible_wrench_stays_infeasible(spec):
+    problem = paper_problem(**INFEASIBLE["overload"])
+    answer = make_allocator(spec).solve(problem)
+    assert answer.status is AllocationStatus.INFEASIBLE
+    assert not answer.usable
+
+
+def test_degraded_status_reports_the_residual_wrench_and_becomes_the_warm_start():
+    problem = paper_problem(**INFEASIBLE["cut_hover"], priority="force-first")
+    allocator = make_allocator("socp")
+    answer = allocator.solve(problem)
+    assert answer.status is AllocationStatus.DEGRADED
+    assert answer.status.value == "degraded" and answer.usable and not answer.found
+    np.testing.assert_allclose(answer.residual, problem.residual(answer.forces))
+    np.testing.assert_allclose(np.r_[answer.residual_force, answer.residual_torque],
+                               answer.residual)
+    assert np.linalg.norm(answer.residual_torque) > 0.1  # the nominal attitude is out of reach
+    assert "degraded" in answer.message
+    np.testing.assert_array_equal(allocator.previous, answer.forces)
+
+
+@pytest.mark.parametrize("value", ["torque-first", "", None, 1])
+def test_a_bad_priority_raises_the_allocation_error_naming_the_field(value):
+    with pytest.raises(AllocationError, match="priority") as info:
+        paper_problem(priority=value)
+    assert info.value.field == "priority"
