@@ -15,6 +15,8 @@ call (the programs are small, and run only when the exact program has no solutio
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import clarabel
 import numpy as np
 import scipy.sparse as sp
@@ -32,11 +34,14 @@ GOOD = {"Solved": AllocationStatus.OPTIMAL, "AlmostSolved": AllocationStatus.INA
 
 def least_residual(problem: AllocationProblem, force: np.ndarray | None, *,
                    cone_rows: ConeRows | None, upward: bool, epigraph: bool,
-                   tolerance: float = 1e-9, max_iterations: int = 200) -> Outcome:
+                   tolerance: float = 1e-9, max_iterations: int = 200,
+                   extra: Callable[[float], list] | None = None) -> Outcome:
     """One stage (force phase when ``force`` is ``None``, else the torque phase with
     ``sum F_i = force`` ``(3,)``) over the hard set: ``cone_rows`` (per rope
     ``G_i F_i + h_i in SOC(3)``, N; ``None`` for none), ``F_iz >= 0`` when ``upward``, the
     problem's bounds. ``epigraph``: minimise ``|r|`` (SOC) rather than ``1/2 |r|^2``.
+    ``extra(scale)``: more hard blocks ``(A (rows, 3k), b, cone)`` with ``b - A y in cone``
+    on the scaled forces ``y`` of the ropes in service (``socp_rates.rate_blocks``).
 
     Returns an ``Outcome`` with forces ``(n, 3)``, or without when Clarabel did not solve it.
     """
@@ -80,6 +85,8 @@ def least_residual(problem: AllocationProblem, force: np.ndarray | None, *,
             mat = np.zeros((3, nf))
             mat[:, 3 * pos:3 * pos + 3] = -cone_rows.gains[j]
             add(mat, cone_rows.offsets[j] / scale, clarabel.SecondOrderConeT(3))
+    for mat, vec, cone in (extra(scale) if extra is not None else []):
+        add(mat, vec, cone)
     diag = np.r_[np.full(nf, REGULARISATION), np.zeros(nv - nf)]
     if epigraph:  # |A_r F - r| <= s
         mat = np.zeros((4, nv))

@@ -58,6 +58,7 @@ from .qp_data import (  # noqa: F401  (re-exported: allocation.qp.QPData, ...)
     QPData,
     QPSettings,
 )
+from .rates import rate_options
 
 # columns of the per-rope cone table (see ``cone_table``)
 AXIS, B1, B2 = slice(0, 3), slice(3, 6), slice(6, 9)
@@ -211,6 +212,8 @@ class QPAllocator(Allocator):
     ``QPAllocator(backend="osqp", faces=8, weights=None, cap="plane", eps_abs=1e-6,
     eps_rel=1e-6, max_iterations=4000, polish=True)``; ``solve(problem) -> Allocation``
     (``Allocation.cost`` is ``sum w_i |F_i|^2``); ``data(problem) -> QPData``.
+    ``rate_weight``, ``max_change``, ``max_turn``: rate-aware allocation against the previous
+    answer (``allocation.rates``; off by default), as polyhedral rows (``allocation.qp_rates``).
 
     ``setups`` counts the solver workspaces created: for ``"osqp"`` one per problem shape
     (ropes, bounded or not) until ``reset``; each later sample only updates numbers.
@@ -223,8 +226,10 @@ class QPAllocator(Allocator):
                  weights: Any = DEFAULTS["weights"], cap: str = DEFAULTS["cap"],
                  eps_abs: float = DEFAULTS["eps_abs"], eps_rel: float = DEFAULTS["eps_rel"],
                  max_iterations: int = DEFAULTS["max_iterations"],
-                 polish: bool = DEFAULTS["polish"]):
+                 polish: bool = DEFAULTS["polish"], rate_weight: float = 0.0,
+                 max_change: float | None = None, max_turn: float | None = None):
         super().__init__()
+        self.rates = rate_options(rate_weight, max_change, max_turn)
         self.settings = QPSettings(backend=backend, faces=faces, weights=weights, cap=cap,
                                    eps_abs=eps_abs, eps_rel=eps_rel,
                                    max_iterations=max_iterations, polish=polish)
@@ -244,6 +249,10 @@ class QPAllocator(Allocator):
                       problem.mask, self._weights(problem.n))
 
     def _solve(self, problem: AllocationProblem) -> Outcome:
+        if self.rates.applies(self._previous, problem.n):  # allocation.rates
+            from .qp_rates import solve_with_rates
+
+            return solve_with_rates(self, problem)
         return self._backend.solve(self.data(problem), self._previous)
 
     def _reset(self) -> None:
@@ -263,7 +272,7 @@ class QPAllocator(Allocator):
             if value != DEFAULTS[key]:
                 opts[key] = "/".join(format(w, ".17g") for w in value) if key == "weights" \
                     else value
-        return opts
+        return {**opts, **self.rates.options()}
 
     def _weights(self, n: int) -> np.ndarray:
         if self._weights_cache is not None and self._weights_cache[0] == n:

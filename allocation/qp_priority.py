@@ -2,7 +2,8 @@
 residual over the allocator's own polyhedral set, solved by the allocator's own solver.
 
     minimise    1/2 |A_r F - r|^2 + REGULARISATION / 2 sum_i w_i |F_i|^2
-    subject to  N_ik . F_i >= 0 (faces), C_ij . F_i <= b_ij (caps), [sum F_i = f*]
+    subject to  N_ik . F_i >= 0 (faces), C_ij . F_i <= b_ij (caps), [sum F_i = f*],
+                the rate rows of ``allocation.qp_rates`` when they apply
 
 ``A_r F - r`` is the force residual ``sum F_i - f`` (force phase) or the torque residual
 (torque phase, with the zero-cone row ``sum F_i = f*``). Variables are the ropes in service,
@@ -23,6 +24,7 @@ from qpsolvers.exceptions import QPError
 from .base import Outcome
 from .problem import AllocationProblem
 from .qp_qpsolvers import SETTINGS, _iterations, _status
+from .qp_rates import polyhedral_rows, rate_rows
 from .result import AllocationStatus
 from .sqp_layout import equality_blocks
 
@@ -50,23 +52,15 @@ def qp_least_residual(allocator: QPAllocator, problem: AllocationProblem,
     else:
         a_r, r = blocks[3:], problem.torque / scale
         eq_a, eq_b = blocks[:3], np.asarray(force, dtype=float) / scale
-    nf = 3 * k
-    g_rows, h_vals = [], []
-    for pos, j in enumerate(act):
-        cols = slice(3 * pos, 3 * pos + 3)
-        faces = np.zeros((data.n_faces, nf))
-        faces[:, cols] = -data.faces[j]
-        g_rows.append(faces)
-        h_vals.append(np.zeros(data.n_faces))
-        finite = np.isfinite(data.cap_bounds[j])
-        if finite.any():
-            caps = np.zeros((int(finite.sum()), nf))
-            caps[:, cols] = data.caps[j][finite]
-            g_rows.append(caps)
-            h_vals.append(data.cap_bounds[j][finite] / scale)
+    g_cone, h_cone = polyhedral_rows(data, act, scale)
+    g_rate, h_rate = np.zeros((0, 3 * k)), np.zeros(0)
+    if allocator.rates.applies(allocator.previous, n):
+        g_rate, h_rate = rate_rows(allocator.rates, allocator.previous, problem.mask,
+                                   settings.faces, scale)
     weights = np.repeat(data.weights[act], 3)
     qp = qpsolvers.Problem(P=a_r.T @ a_r + REGULARISATION * np.diag(weights), q=-a_r.T @ r,
-                           G=np.vstack(g_rows), h=np.concatenate(h_vals), A=eq_a, b=eq_b)
+                           G=np.vstack([g_cone, g_rate]), h=np.concatenate([h_cone, h_rate]),
+                           A=eq_a, b=eq_b)
     solver = settings.solver
     keywords = {"verbose": False, **SETTINGS.get(solver, lambda _: {})(settings)}
     initvals = None if start is None else (np.asarray(start)[act] / scale).ravel()

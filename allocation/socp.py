@@ -30,6 +30,7 @@ from .base import Allocator, Outcome
 from .cones import InscribedCones, inscribed_cones
 from .errors import AllocationError
 from .problem import AllocationProblem
+from .rates import rate_options
 from .result import AllocationStatus
 from .socp_clarabel import BackendAnswer, ClarabelBackend
 from .socp_data import (
@@ -40,6 +41,7 @@ from .socp_data import (
     linearized_rows,
     sample_data,
 )
+from .socp_rates import solve_with_rates
 
 CONES = ("inscribed", "linearized")
 BACKENDS = ("clarabel", "cvxpy")
@@ -138,16 +140,21 @@ class SOCPAllocator(Allocator):
         inscribed axis (``cones.linearization_point``; that set excludes ``F = 0`` and
         confines the rope to a thin slab, so a cold start can cost far more than the
         inscribed answer).
+    rate_weight, max_change, max_turn : float or None
+        Rate-aware allocation against the previous answer (``allocation.rates``; off by
+        default); solved as second-order cones by ``allocation.socp_rates``.
     """
 
     name = "socp"
 
     def __init__(self, cone: str = "inscribed", backend: str = "clarabel", margin: float = 0.0,
                  passes: int = 1, tolerance: float = 1e-8, max_iterations: int = 200,
-                 slack_force: float = 1e-3, safeguard: str = "cone"):
+                 slack_force: float = 1e-3, safeguard: str = "cone", rate_weight: float = 0.0,
+                 max_change: float | None = None, max_turn: float | None = None):
         super().__init__()
         self.config = SOCPOptions(cone, backend, margin, passes, tolerance, max_iterations,
                                     slack_force, safeguard)
+        self.rates = rate_options(rate_weight, max_change, max_turn)
         self.constraint_set = self.config.cone
         self._backend = self._make_backend()
         self._linearization: Linearization | None = None
@@ -155,8 +162,8 @@ class SOCPAllocator(Allocator):
 
     # -- options ---------------------------------------------------------------------------
     def options(self) -> dict[str, Any]:
-        """The defining options (``SOCPOptions.defining``)."""
-        return self.config.defining()
+        """The defining options (``SOCPOptions.defining``), then the rate options that are on."""
+        return {**self.config.defining(), **self.rates.options()}
 
     @property
     def label(self) -> str:
@@ -249,7 +256,12 @@ class SOCPAllocator(Allocator):
     def _outcome(self, problem: AllocationProblem, rows: ConeRows, what: str) -> Outcome:
         """Solve once with cone rows ``rows`` and read the solver's status."""
         data = sample_data(problem, rows)
-        answer: BackendAnswer = self._backend.solve(data)
+        answer: BackendAnswer
+        if self.rates.applies(self._previous, problem.n):
+            answer = solve_with_rates(data, self.rates, self._previous, problem.mask,
+                                      self.config.tolerance, self.config.max_iterations)
+        else:
+            answer = self._backend.solve(data)
         status = STATUS_MAP.get(answer.status.split(" ")[0], AllocationStatus.FAILED)
         text = (f"{what}, {self.config.backend}/Clarabel {answer.status} after "
                 f"{answer.iterations} iterations")

@@ -1,6 +1,7 @@
 """``socp``'s residual phases of a prioritised wrench (``allocation.priority``): an epigraph
 cone ``|A_r F - r| <= s`` over the same inner cone the allocator's program uses this sample
-(inscribed, or the linearisation of (12) at its previous answer), with (13) and the bound."""
+(inscribed, or the linearisation of (12) at its previous answer), with (13), the bound and
+the rate bounds (``allocation.socp_rates``)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from .cones import inscribed_cones
 from .priority_clarabel import least_residual
 from .problem import AllocationProblem
 from .socp_data import inscribed_rows, linearization, linearized_rows
+from .socp_rates import rate_blocks
 
 if TYPE_CHECKING:
     from .socp import SOCPAllocator
@@ -32,11 +34,18 @@ def socp_least_residual(allocator: SOCPAllocator, problem: AllocationProblem,
         needs_cone = bool(np.any(problem.mask & ~lin.linearized))
         rows = linearized_rows(problem, lin, inscribed if needs_cone else None)
         attempts.insert(0, ("linearized cone", rows))
+    extra = None
+    if allocator.rates.applies(allocator.previous, problem.n):
+        previous = allocator.previous
+
+        def extra(scale: float) -> list:
+            return rate_blocks(allocator.rates, previous, problem.mask, scale)
+
     messages, iterations = [], 0
     for what, rows in attempts:
         out = least_residual(problem, force, cone_rows=rows, upward=True, epigraph=True,
                              tolerance=min(opts.tolerance, 1e-8),
-                             max_iterations=opts.max_iterations)
+                             max_iterations=opts.max_iterations, extra=extra)
         iterations += out.iterations
         messages.append(f"{what}: {out.message}")
         if out.forces is not None:

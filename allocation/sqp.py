@@ -35,10 +35,11 @@ import numpy as np
 from .base import Allocator, Outcome
 from .errors import AllocationError
 from .problem import AllocationProblem
+from .rates import rate_options
 from .result import AllocationStatus
 from .sqp_driver import SLSQPDriver, SLSQPRun
 from .sqp_layout import RopeLayout
-from .sqp_program import PhaseOne, RopeProgram
+from .sqp_program import PhaseOne, RopeProgram, SampleRates
 from .sqp_start import cone_start, warm_start
 
 FEASIBILITY_TOLERANCE = 1e-6
@@ -78,14 +79,19 @@ class SQPAllocator(Allocator):
         always reported with the exact norm, ``cost`` is the smoothed value.
     warm_start : bool
         Start from the previous solution (the paper's choice) rather than a cold start.
+    rate_weight, max_change, max_turn : float or None
+        Rate-aware allocation against the previous answer (``allocation.rates``; off by
+        default), as smooth SLSQP rows (``sqp_program.SampleRates``).
     """
 
     name = "sqp"
     constraint_set = "original"
 
     def __init__(self, tolerance: float = 1e-8, max_iterations: int = 200,
-                 smoothing: float = 1e-3, warm_start: bool = True):
+                 smoothing: float = 1e-3, warm_start: bool = True, rate_weight: float = 0.0,
+                 max_change: float | None = None, max_turn: float | None = None):
         super().__init__()
+        self.rates = rate_options(rate_weight, max_change, max_turn)
         self.tolerance = _positive("tolerance", tolerance, upper=1e-2)
         if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)):
             raise AllocationError("max_iterations", max_iterations, "must be an integer")
@@ -106,7 +112,8 @@ class SQPAllocator(Allocator):
                    "smoothing": self.smoothing, "warm_start": self.warm_start}
         defaults = {"tolerance": 1e-8, "max_iterations": 200, "smoothing": 1e-3,
                     "warm_start": True}
-        return {k: v for k, v in current.items() if v != defaults[k]}
+        return {**{k: v for k, v in current.items() if v != defaults[k]},
+                **self.rates.options()}
 
     def _reset(self) -> None:
         self._workspace = None
@@ -132,7 +139,7 @@ class SQPAllocator(Allocator):
             return Outcome(np.zeros((problem.n, 3)), AllocationStatus.OPTIMAL, 0,
                            "zero wrench: all ropes slack is the exact optimum", cost=0.0)
         work = self._workspace_for(problem)
-        program = RopeProgram(problem, work.layout, self.smoothing)
+        program = self.program(problem, work)
         if program.unreachable > FEASIBILITY_TOLERANCE:
             return Outcome(None, AllocationStatus.INFEASIBLE, 0,
                            f"(10) has rank {program.meq} < 6 for these {program.k} ropes and "
@@ -154,14 +161,27 @@ class SQPAllocator(Allocator):
             self._torque_phase = (key, SLSQPDriver(nv, 3, mineq))
         return self._torque_phase[1]
 
+    def program(self, problem: AllocationProblem, work: _Workspace) -> RopeProgram:
+        """The smooth program of ``problem``, with this sample's rate limits if any."""
+        return RopeProgram(problem, work.layout, self.smoothing, self._sample_rates(problem))
+
+    def _sample_rates(self, problem: AllocationProblem) -> SampleRates | None:
+        if not self.rates.applies(self._previous, problem.n):
+            return None
+        act = problem.mask
+        return SampleRates(self.rates, self._previous[act],
+                           self.rates.turning(self._previous, act)[act])
+
     def _workspace_for(self, problem: AllocationProblem) -> _Workspace:
-        key = RopeLayout.key(problem)
+        rates = self._sample_rates(problem)
+        extra = 0 if rates is None else rates.rows
+        key = (RopeLayout.key(problem), extra)
         if self._workspace is None or key != self._workspace_key:
             layout = RopeLayout.of(problem)
             self._workspace = _Workspace(
                 layout=layout,
-                main=SLSQPDriver(layout.nv, layout.meq, layout.mineq),
-                phase_one=SLSQPDriver(layout.nv, PhaseOne.meq, layout.mineq),
+                main=SLSQPDriver(layout.nv, layout.meq, layout.mineq + extra),
+                phase_one=SLSQPDriver(layout.nv, PhaseOne.meq, layout.mineq + extra),
             )
             self._workspace_key = key
         return self._workspace

@@ -90,7 +90,7 @@ def sqp_least_residual(allocator: SQPAllocator, problem: AllocationProblem,
     if not problem.mask.any():
         return Outcome(np.zeros((n, 3)), AllocationStatus.OPTIMAL, 0, "no rope in service")
     work = allocator._workspace_for(problem)
-    program = RopeProgram(problem, work.layout, allocator.smoothing)
+    program = allocator.program(problem, work)
     act = work.layout.active
     rows = program.full_matrix
     loose = USABLE * max(1.0, float(np.abs(problem.wrench).max()))

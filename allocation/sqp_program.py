@@ -23,6 +23,7 @@ import numpy as np
 from scipy.optimize import nnls
 
 from .problem import AllocationProblem
+from .rates import RateLimits
 from .sqp_layout import EQUALITY_ROWS, RopeLayout, equality_blocks
 
 RADIAL_STRETCH = 30.0
@@ -39,7 +40,8 @@ class RopeProgram:
     driver; the measuring methods take forces ``x`` ``(3k,)``.
     """
 
-    def __init__(self, problem: AllocationProblem, layout: RopeLayout, smoothing: float):
+    def __init__(self, problem: AllocationProblem, layout: RopeLayout, smoothing: float,
+                 rates: SampleRates | None = None):
         act = layout.active
         k = act.size
         self.layout = layout
@@ -77,6 +79,13 @@ class RopeProgram:
         self.caps2 = self.caps**2
         self.free = np.full(3 * k, np.inf)
         """No box on ``y``: every constraint is a row (``(3k,)`` of ``inf``)."""
+        self.rates = rates
+        """Rate limits of this sample (``allocation.rates``), or ``None``: their rows follow
+        (13) (``SampleRates.rows`` of them)."""
+        self.rate_weight = 0.0 if rates is None else rates.weight
+        self.upward_end = 2 * k + self.caps.size
+        if rates is not None:
+            self.mineq += rates.rows
 
     # -- scaling ---------------------------------------------------------------------------
     def scale_at(self, x0: np.ndarray) -> np.ndarray:
@@ -112,7 +121,7 @@ class RopeProgram:
         # rows that are linear in y are constant over a solve: (10) and (13)
         fixed = np.zeros((self.meq + self.mineq, self.nv))
         fixed[:self.meq] = self.matrix @ self.scale
-        fixed[self.meq + k + self.caps.size:] = self.scale[2::3]
+        fixed[self.meq + k + self.caps.size:self.meq + self.upward_end] = self.scale[2::3]
         self.fixed = fixed
         along = (forces * dirs).sum(axis=1) * (1.0 / stretch - 1.0)
         return ((forces + along[:, None] * dirs) / root[:, None]).ravel()  # T^-1 x0
@@ -131,16 +140,26 @@ class RopeProgram:
         sq = (forces * forces).sum(axis=1)
         constraints[:self.meq] = self.matrix @ x - self.wrench  # (10)
         self._inequalities(forces, sq, constraints[self.meq:])
-        # (14), smoothed, plus the problem's tie-break
-        return float(np.sqrt(sq + self.eps2).sum() + 0.5 * self.tie_break * sq.sum())
+        # (14), smoothed, plus the problem's tie-break (and the rate penalty)
+        value = float(np.sqrt(sq + self.eps2).sum() + 0.5 * self.tie_break * sq.sum())
+        if self.rate_weight:
+            step = forces - self.rates.previous
+            value += 0.5 * self.rate_weight * float((step * step).sum())
+        return value
 
     def gradient(self, y: np.ndarray, grad: np.ndarray, jacobian: np.ndarray) -> None:
         forces = (self.scale @ y).reshape(self.k, 3)
         sq = (forces * forces).sum(axis=1)
-        grad[:] = self.scale @ (forces * (1.0 / np.sqrt(sq + self.eps2)
-                                           + self.tie_break)[:, None]).ravel()
+        grad[:] = self.scale @ self._cost_gradient(forces, sq).ravel()
         jacobian[:] = self.fixed
         self._inequality_jacobian(forces, jacobian, self.meq)
+
+    def _cost_gradient(self, forces: np.ndarray, sq: np.ndarray) -> np.ndarray:
+        """Gradient ``(k, 3)`` in the forces of the smooth cost."""
+        grad = forces * (1.0 / np.sqrt(sq + self.eps2) + self.tie_break)[:, None]
+        if self.rate_weight:
+            grad += self.rate_weight * (forces - self.rates.previous)
+        return grad
 
     # -- shared with PhaseOne ---------------------------------------------------------------
     def _inequalities(self, forces: np.ndarray, sq: np.ndarray, out: np.ndarray) -> None:
@@ -149,7 +168,9 @@ class RopeProgram:
         out[:k] = self.cone_keep * sq - self.cone_weight * dot * dot  # (12) / (|a|^2 s)
         if kb:
             out[k:k + kb] = self.bound_weight * (self.caps2 - sq[self.layout.bounded])
-        out[k + kb:] = forces[:, 2]  # (13)
+        out[k + kb:self.upward_end] = forces[:, 2]  # (13)
+        if self.rates is not None:
+            out[self.upward_end:] = self.rates.values(forces, sq, self.cone_weight)
 
     def _cone_rows(self, forces: np.ndarray) -> np.ndarray:
         """Gradients ``(k, 3)`` in ``F_i`` of the scaled (12) rows."""
@@ -163,6 +184,10 @@ class RopeProgram:
         # T is block diagonal and symmetric: T @ (stacked rows) maps each row into y
         rows = self._cone_rows(forces)
         jacobian[offset + lay.cone_rows, lay.cone_cols] = self.scale @ rows.ravel()
+        if self.rates is not None:
+            for r, grads in enumerate(self.rates.gradients(forces, self.cone_weight)):
+                jacobian[offset + self.upward_end + r * self.k + lay.cone_rows,
+                         lay.cone_cols] = self.scale @ grads.ravel()
         if self.caps.size:
             rows = np.zeros((self.k, 3))
             rows[lay.bounded] = (-2.0 * self.bound_weight)[:, None] * forces[lay.bounded]
@@ -190,6 +215,8 @@ class RopeProgram:
         worst = max(0.0, float(miss.max()), float(-forces[:, 2].min()))
         if self.caps.size:
             worst = max(worst, float((mags[self.layout.bounded] - self.caps).max()))
+        if self.rates is not None:
+            worst = max(worst, self.rates.violation(forces))
         return worst
 
     def stationarity(self, x: np.ndarray) -> float:
@@ -205,7 +232,7 @@ class RopeProgram:
         """
         forces = x.reshape(self.k, 3)
         sq = (forces * forces).sum(axis=1)
-        grad = (forces * (1.0 / np.sqrt(sq + self.eps2) + self.tie_break)[:, None]).ravel()
+        grad = self._cost_gradient(forces, sq).ravel()
         rows = np.zeros((self.mineq, self.nv))
         values = np.zeros(self.mineq)
         self._inequalities(forces, sq, values)
@@ -214,7 +241,10 @@ class RopeProgram:
         if kb:
             rows[lay.bound_rows, lay.bound_cols] = (
                 (-2.0 * self.bound_weight)[:, None] * forces[lay.bounded]).ravel()
-        rows[np.arange(k + kb, self.mineq), np.arange(2, self.nv, 3)] = 1.0
+        rows[np.arange(k + kb, self.upward_end), np.arange(2, self.nv, 3)] = 1.0
+        if self.rates is not None:
+            for r, grads in enumerate(self.rates.gradients(forces, self.cone_weight)):
+                rows[self.upward_end + r * k + lay.cone_rows, lay.cone_cols] = grads.ravel()
         active = values <= ACTIVE_TOLERANCE
         active[:k] |= sq < 100.0 * self.eps2
         basis = np.vstack([self.matrix, -self.matrix, rows[active]]).T
@@ -226,6 +256,63 @@ class RopeProgram:
         out = np.zeros((n, 3))
         out[self.layout.active] = x.reshape(self.k, 3)
         return out
+
+
+class SampleRates:
+    """This sample's rate limits for ``RopeProgram`` (``allocation.rates``), on the ``k``
+    ropes in service: ``previous`` ``(k, 3)``, the change bound (``k`` rows, N, when set) and
+    the turn bound (``2k`` rows when set: ``e.F >= 0`` and ``((e.F)^2 - cos^2 |F|^2) / s``;
+    ropes that were slack get the vacuous value 1 and a zero gradient)."""
+
+    def __init__(self, limits: RateLimits, previous: np.ndarray, turning: np.ndarray):
+        self.weight = limits.rate_weight
+        self.previous = previous
+        self.change = limits.max_change
+        self.turn = limits.max_turn
+        self.turning = turning.astype(float)
+        mags = np.linalg.norm(previous, axis=1)
+        self.axis = np.where(turning[:, None], previous / np.where(mags > 0, mags, 1.0)[:, None],
+                             0.0)
+        self.cos2 = 0.0 if self.turn is None else float(np.cos(self.turn) ** 2)
+        k = previous.shape[0]
+        self.rows = (k if self.change is not None else 0) + (2 * k if self.turn is not None else 0)
+
+    def values(self, forces: np.ndarray, sq: np.ndarray, weight: np.ndarray) -> np.ndarray:
+        out = []
+        if self.change is not None:
+            step = forces - self.previous
+            out.append((0.5 / self.change) * (self.change**2 - (step * step).sum(axis=1)))
+        if self.turn is not None:
+            dot = (forces * self.axis).sum(axis=1)
+            vacuous = 1.0 - self.turning
+            out.append(self.turning * dot + vacuous)
+            out.append(self.turning * weight * (dot * dot - self.cos2 * sq) + vacuous)
+        return np.concatenate(out) if out else np.zeros(0)
+
+    def gradients(self, forces: np.ndarray, weight: np.ndarray) -> list[np.ndarray]:
+        """Per block of ``k`` rows, the gradients ``(k, 3)`` in the forces."""
+        out = []
+        if self.change is not None:
+            out.append(-(forces - self.previous) / self.change)
+        if self.turn is not None:
+            dot = (forces * self.axis).sum(axis=1)
+            out.append(self.turning[:, None] * self.axis)
+            out.append((self.turning * weight)[:, None]
+                       * 2.0 * (dot[:, None] * self.axis - self.cos2 * forces))
+        return out
+
+    def violation(self, forces: np.ndarray) -> float:
+        """Largest violation, N: change beyond the bound, distance outside the turn cone."""
+        worst = 0.0
+        if self.change is not None:
+            worst = max(worst, float((np.linalg.norm(forces - self.previous, axis=1)
+                                      - self.change).max()))
+        if self.turn is not None and self.turning.any():
+            dot = (forces * self.axis).sum(axis=1)
+            perp = np.linalg.norm(forces - dot[:, None] * self.axis, axis=1)
+            miss = np.cos(self.turn) * perp - np.sin(self.turn) * dot
+            worst = max(worst, float((self.turning * miss).max()))
+        return worst
 
 
 class PhaseOne:

@@ -1,0 +1,116 @@
+"""``qp`` with rate limits (``allocation.rates``), as polyhedral rows the QP keeps linear:
+
+    -d / sqrt(3) <= F_ik - P_ik <= d / sqrt(3)        a box inside the ball |F_i - P_i| <= d
+    M_ij . F_i >= 0, j < faces                         inside the turn cone around P_i
+    + rate_weight / 2 |F - P|^2                        in the cost
+
+where ``M_ij`` are the inward normals of the polyhedral cone of ``faces`` rays on the circular
+cone of half-angle ``max_turn`` around ``e_i = P_i / |P_i|`` (``cones.polyhedral_faces``).
+Both are INNER approximations, like the qp's own cone and cap. The samples with rate limits
+go through qpsolvers with the allocator's solver; the others keep the in-place backends.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import TYPE_CHECKING
+
+import numpy as np
+import qpsolvers
+from qpsolvers.exceptions import QPError
+
+from .base import Outcome
+from .cones import InscribedCones, polyhedral_faces
+from .problem import AllocationProblem
+from .qp_qpsolvers import SETTINGS, _iterations, _status
+from .rates import RateLimits
+from .result import AllocationStatus
+from .sqp_layout import equality_blocks
+
+if TYPE_CHECKING:
+    from .qp import QPAllocator, QPData
+
+
+def polyhedral_rows(data: QPData, act: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """``G y <= h`` ``((rows, 3k), (rows,))`` of the qp's faces and finite caps on the scaled
+    forces ``y = F / scale`` of the ropes ``act``."""
+    k = act.size
+    g_rows, h_vals = [], []
+    for pos, j in enumerate(act):
+        cols = slice(3 * pos, 3 * pos + 3)
+        faces = np.zeros((data.n_faces, 3 * k))
+        faces[:, cols] = -data.faces[j]
+        g_rows.append(faces)
+        h_vals.append(np.zeros(data.n_faces))
+        finite = np.isfinite(data.cap_bounds[j])
+        if finite.any():
+            caps = np.zeros((int(finite.sum()), 3 * k))
+            caps[:, cols] = data.caps[j][finite]
+            g_rows.append(caps)
+            h_vals.append(data.cap_bounds[j][finite] / scale)
+    return np.vstack(g_rows), np.concatenate(h_vals)
+
+
+def rate_rows(rates: RateLimits, previous: np.ndarray, mask: np.ndarray, faces: int,
+              scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """``G y <= h`` of the rate bounds (module docstring) on the scaled forces of the ropes in
+    service ``mask``; ``(0, 3k)`` when none is on."""
+    act = np.flatnonzero(mask)
+    k = act.size
+    g_rows, h_vals = [np.zeros((0, 3 * k))], [np.zeros(0)]
+    prev = previous[act].ravel() / scale
+    if rates.max_change is not None:
+        half = rates.max_change / math.sqrt(3.0) / scale
+        eye = np.eye(3 * k)
+        g_rows += [eye, -eye]
+        h_vals += [prev + half, half - prev]
+    turning = rates.turning(previous, mask)[act]
+    if turning.any():
+        mags = np.linalg.norm(previous[act][turning], axis=1)
+        cones = InscribedCones(axes=previous[act][turning] / mags[:, None],
+                               half_angles=np.full(int(turning.sum()), rates.max_turn))
+        normals = polyhedral_faces(cones, faces)  # (t, faces, 3): N . F >= 0
+        for row, pos in enumerate(np.flatnonzero(turning)):
+            mat = np.zeros((faces, 3 * k))
+            mat[:, 3 * pos:3 * pos + 3] = -normals[row]
+            g_rows.append(mat)
+            h_vals.append(np.zeros(faces))
+    return np.vstack(g_rows), np.concatenate(h_vals)
+
+
+def solve_with_rates(allocator: QPAllocator, problem: AllocationProblem) -> Outcome:
+    """The qp program of ``problem`` with the allocator's rate limits against its previous
+    answer, by qpsolvers with the allocator's solver."""
+    settings, rates, previous = allocator.settings, allocator.rates, allocator.previous
+    data = allocator.data(problem)
+    act = np.flatnonzero(problem.mask)
+    k, n = act.size, problem.n
+    scale = max(1.0, float(np.abs(problem.force).max()))
+    g_cone, h_cone = polyhedral_rows(data, act, scale)
+    g_rate, h_rate = rate_rows(rates, previous, problem.mask, settings.faces, scale)
+    weights = np.repeat(data.weights[act], 3)
+    # the cost over scale^2, in y = F / scale: sum w |y|^2 + rate_weight / 2 |y - P / scale|^2
+    hessian = np.diag(2.0 * weights + rates.rate_weight)
+    linear = -rates.rate_weight * (previous[act].ravel() / scale)
+    qp = qpsolvers.Problem(P=hessian, q=linear, G=np.vstack([g_cone, g_rate]),
+                           h=np.concatenate([h_cone, h_rate]),
+                           A=equality_blocks(problem.arms[act]).reshape(6, 3 * k),
+                           b=problem.wrench / scale)
+    solver = settings.solver
+    keywords = {"verbose": False, **SETTINGS.get(solver, lambda _: {})(settings)}
+    start = (previous[act] / scale).ravel()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            solution = qpsolvers.solve_problem(qp, solver=solver, initvals=start, **keywords)
+    except QPError as exc:
+        return Outcome(None, AllocationStatus.FAILED, 0,
+                       f"rate-limited qp by qpsolvers/{solver}: {type(exc).__name__}: {exc}")
+    status, detail = _status(solver, solution)
+    text = f"rate-limited qp by qpsolvers/{solver}: {detail}"
+    if not status.found or solution.x is None:
+        return Outcome(None, status, _iterations(solution), text)
+    forces = np.zeros((n, 3))
+    forces[act] = np.asarray(solution.x, dtype=float).reshape(k, 3) * scale
+    return Outcome(forces, status, _iterations(solution), text, data.cost(forces))
