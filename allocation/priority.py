@@ -54,6 +54,11 @@ followed by a torque phase that asks for ``sum F_i = f`` exactly (falling back t
 reached when that phase cannot meet it)."""
 
 
+CHECK_TOLERANCE = 1e-3
+"""Relative to ``max(1, |wrench|_inf)``: how far a phase's forces may break the bound, the
+mask or (12)-(13) (the ``inaccurate`` tolerance of ``sqp``) before they are rejected."""
+
+
 def retarget(problem: AllocationProblem, force: np.ndarray,
              torque: np.ndarray) -> AllocationProblem:
     """``problem`` with the wrench ``(force, torque)`` (each ``(3,)``) and ``priority`` exact."""
@@ -68,7 +73,7 @@ def prioritised(allocator: Allocator, problem: AllocationProblem, exact: Outcome
     scale = max(1.0, float(np.abs(problem.wrench).max()))
     tol = RESIDUAL_TOLERANCE * scale
     iterations = exact.iterations
-    first = allocator._least_residual(problem, None, None)
+    first = _checked(allocator, problem, allocator._least_residual(problem, None, None))
     iterations += first.iterations
     if first.forces is None:
         return Outcome(None, AllocationStatus.FAILED, iterations, f"force phase: {first.message}")
@@ -79,8 +84,8 @@ def prioritised(allocator: Allocator, problem: AllocationProblem, exact: Outcome
     second = Outcome(None, AllocationStatus.FAILED, 0, "not run")
     if force_miss <= SNAP_TOLERANCE * scale:
         # the force looks achievable: ask for exactly f (a local or loose phase ends near it)
-        second = allocator._least_residual(problem, problem.force.copy(),
-                                           np.asarray(first.forces))
+        second = _checked(allocator, problem, allocator._least_residual(
+            problem, problem.force.copy(), np.asarray(first.forces)))
         iterations += second.iterations
         if second.forces is not None and np.linalg.norm(
                 np.asarray(second.forces).sum(axis=0) - problem.force) <= tol:
@@ -89,8 +94,13 @@ def prioritised(allocator: Allocator, problem: AllocationProblem, exact: Outcome
             notes.append(f"torque phase at f: {second.message}; retried at the force reached")
             second = Outcome(None, AllocationStatus.FAILED, 0, "not run")
     if second.forces is None:
-        second = allocator._least_residual(problem, target_force, np.asarray(first.forces))
+        second = _checked(allocator, problem, allocator._least_residual(
+            problem, target_force, np.asarray(first.forces)))
         iterations += second.iterations
+    if second.forces is not None and np.linalg.norm(
+            np.asarray(second.forces).sum(axis=0) - problem.force) > force_miss + tol:
+        notes.append("torque phase gave up force: not used")
+        second = Outcome(None, AllocationStatus.FAILED, 0, "gave up force")
     if second.forces is None:
         candidate = np.asarray(first.forces)
         notes.append(f"torque phase failed ({second.message}): force phase forces")
@@ -106,7 +116,8 @@ def prioritised(allocator: Allocator, problem: AllocationProblem, exact: Outcome
     except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
         polish = Outcome(None, AllocationStatus.FAILED, 0, f"{type(exc).__name__}: {exc}")
     iterations += polish.iterations
-    if polish.status.found and polish.forces is not None and np.all(np.isfinite(polish.forces)):
+    polish = _checked(allocator, problem, polish)
+    if polish.status.found and polish.forces is not None:
         polished = problem.residual(np.asarray(polish.forces))
         if (np.linalg.norm(polished[:3]) <= np.linalg.norm(miss[:3]) + tol
                 and np.linalg.norm(polished[3:]) <= np.linalg.norm(miss[3:]) + tol):
@@ -125,3 +136,25 @@ def prioritised(allocator: Allocator, problem: AllocationProblem, exact: Outcome
         head = (f"degraded: misses |force| {np.linalg.norm(miss[:3]):.4g} N, |torque| "
                 f"{np.linalg.norm(miss[3:]):.4g} N m (exact program: {exact.status.value})")
     return Outcome(answer, status, iterations, "; ".join([head, *notes]), cost=cost)
+
+
+def _checked(allocator: Allocator, problem: AllocationProblem, out: Outcome) -> Outcome:
+    """``out`` without its forces when they are not finite or break what every allocator's
+    hard set implies: the bound and the inactive mask, and (12)-(13) for the allocators whose
+    set lies inside them (all but ``pinv``), to ``CHECK_TOLERANCE``."""
+    if out.forces is None:
+        return out
+    forces = np.asarray(out.forces, dtype=float)
+    bad = ""
+    if not np.all(np.isfinite(forces)):
+        bad = "non-finite forces"
+    else:
+        viol = problem.violations(forces)
+        worst = max(viol.bound, viol.inactive)
+        if allocator.constraint_set != "equality":
+            worst = max(worst, viol.sphere, viol.upward)
+        if worst > CHECK_TOLERANCE * max(1.0, float(np.abs(problem.wrench).max())):
+            bad = f"its forces break a hard constraint by {worst:.3g} N"
+    if not bad:
+        return out
+    return Outcome(None, AllocationStatus.FAILED, out.iterations, f"{out.message}; {bad}")

@@ -5,7 +5,10 @@ Used by ``socp`` (its inner cones, (13), the bound; the residual as an EPIGRAPH 
 BOUNDED LEAST SQUARES ``1/2 |A_r F - r|^2`` with ``|F_i| <= max_force_i``). The stages:
 
 - force phase: ``A_r F = sum F_i``, ``r = f``;
-- torque phase: ``A_r F = sum (R p_i) x F_i``, ``r = tau``, with ``sum F_i = f*`` (zero cone).
+- torque phase: ``A_r F = sum (R p_i) x F_i``, ``r = tau``, with ``sum F_i = f`` (zero cone)
+  when the force phase met ``f``, else ``|sum F_i - f| <= (1 + EDGE_SLACK) |f* - f|`` (a cone:
+  ``f*`` is on the edge of the achievable forces, where an equality leaves an interior-point
+  method no interior).
 
 Variables are the forces of the ropes in service only (the others are exactly zero), divided
 by ``scale = max(1, |f|_inf)``. A tiny ``REGULARISATION / 2 |F|^2`` makes the answer unique;
@@ -29,6 +32,8 @@ from .sqp_layout import equality_blocks
 
 REGULARISATION = 1e-8
 """Weight of ``1/2 |F / scale|^2`` added to each stage's objective (uniqueness)."""
+EDGE_SLACK = 1e-7
+"""Relative room of the torque phase's force residual over the force phase's least one."""
 GOOD = {"Solved": AllocationStatus.OPTIMAL, "AlmostSolved": AllocationStatus.INACCURATE}
 
 
@@ -68,8 +73,18 @@ def least_residual(problem: AllocationProblem, force: np.ndarray | None, *,
         rhs.append(np.asarray(vec, dtype=float))
         cones.append(cone)
 
-    if force is not None:  # sum F_i = f*  (Clarabel: b - A x in ZeroCone)
-        add(blocks[:3], np.asarray(force, dtype=float) / scale, clarabel.ZeroConeT(3))
+    if force is not None:
+        target = np.asarray(force, dtype=float)
+        reach = float(np.linalg.norm(target - problem.force))
+        if reach == 0.0:  # sum F_i = f  (Clarabel: b - A x in ZeroCone)
+            add(blocks[:3], target / scale, clarabel.ZeroConeT(3))
+        else:
+            # f is out of reach and f* is on the edge of what the ropes can produce, where the
+            # equality leaves no interior: keep the force residual within its least value
+            mat = np.zeros((4, nf))
+            mat[1:] = -blocks[:3]
+            radius = reach * (1.0 + EDGE_SLACK) / scale + EDGE_SLACK
+            add(mat, np.r_[radius, -problem.force / scale], clarabel.SecondOrderConeT(4))
     # (13) F_iz >= 0 and a vacuous 0 <= 1 row (so the program is never without rows)
     lin = np.zeros((k + 1 if upward else 1, nf))
     if upward:

@@ -63,6 +63,8 @@ def qp_least_residual(allocator: QPAllocator, problem: AllocationProblem,
                            A=eq_a, b=eq_b)
     solver = settings.solver
     keywords = {"verbose": False, **SETTINGS.get(solver, lambda _: {})(settings)}
+    if "polishing" in keywords:  # OSQP prints when a phase has nothing to polish
+        keywords["polishing"] = False
     initvals = None if start is None else (np.asarray(start)[act] / scale).ravel()
     what = "force" if force is None else "torque"
     try:

@@ -179,3 +179,29 @@ def test_a_bad_priority_raises_the_allocation_error_naming_the_field(value):
     with pytest.raises(AllocationError, match="priority") as info:
         paper_problem(priority=value)
     assert info.value.field == "priority"
+
+
+# a sample of a failure run (rope 1 cut, 12 N bound, the load tilted): the force is out of
+# reach and the closest force lies on the edge of what the three ropes can produce
+EDGE = dict(
+    rotation=[[0.9540027649691445, -0.1374541019985766, 0.266430280326753],
+              [0.046662873216659254, 0.9459493419252286, 0.32093989900664116],
+              [-0.2961440539575179, -0.2937451486492874, 0.90885229105208]],
+    force=[0.08176172176261123, -0.2961078157024154, 29.52457978800128],
+    torque=[9.677503629616336, -3.726704328960254, 7.545588740578353])
+
+
+@pytest.mark.parametrize("spec", SPECS)
+def test_a_closest_force_on_the_edge_of_reach_gives_bounded_forces(spec):
+    from allocation import AllocationProblem
+    from tests.strategies import PAPER_SPHERE_HEIGHT, PAPER_SPHERE_RADIUS, PAPER_TIE_POINTS
+
+    problem = AllocationProblem(PAPER_TIE_POINTS, EDGE["rotation"], EDGE["force"],
+                                EDGE["torque"], PAPER_SPHERE_HEIGHT, PAPER_SPHERE_RADIUS,
+                                max_force=12.0, active=CUT, tie_break=0.01,
+                                priority="force-first")
+    answer = make_allocator(spec).solve(problem)
+    assert answer.status is AllocationStatus.DEGRADED, answer.message
+    assert np.linalg.norm(answer.forces, axis=1).max() <= 12.0 * (1 + 1e-4)
+    if spec != "pinv":  # within (12)-(13) the force is about 4 N short; pinv ignores them
+        assert 1.0 < np.linalg.norm(answer.residual_force) < 10.0
