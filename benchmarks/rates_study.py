@@ -17,8 +17,8 @@ import warnings
 
 import pandas as pd
 
+from studies.loop.closed_loop import simulate
 from studies.scenario import Scenario
-from studies.simulate import simulate
 
 METRICS = ["load_pos_rms", "load_pos_max", "load_att_rms", "load_att_max", "quad_track_rms",
            "quad_track_max", "rope_force_min", "rope_force_max", "quad_separation_min",

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from studies.errors import ScenarioError
+from studies.loop.closed_loop import simulate
 from studies.scenario import Scenario
-from studies.simulate import simulate
 
 # rope 1 cut at 0.2 s and a 12 N bound: the survivors cannot give the nominal attitude
 CUT = Scenario.paper().with_values({
