@@ -4,6 +4,9 @@
 ``studies.plots.run``       one run and a comparison of allocators
 ``studies.plots.sweep``     a sweep's summary table
 ``studies.plots.failure``   the failure study and the survivability map
+``studies.plots.recording`` a saved run as scene geometry (``read_run``, ``Recording``)
+``studies.plots.animation`` GIF / MP4 animations of a saved run (``animate``)
+``studies.plots.view``      the interactive HTML view of saved runs (``view``, ``write_view``)
 ========================== =================================================================="""
 
 from __future__ import annotations
@@ -17,6 +20,11 @@ _EXPORTS = {
     "write_sweep_figures": ".sweep",
     "write_failure_figures": ".failure",
     "write_survivability_figures": ".failure",
+    "read_run": ".recording",
+    "Recording": ".recording",
+    "animate": ".animation",
+    "view": ".view",
+    "write_view": ".view",
 }
 
 __all__ = sorted(_EXPORTS)
