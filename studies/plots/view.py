@@ -156,14 +156,14 @@ def view_html(sources: Sequence[RunSource | Recording], labels: Sequence[str] | 
         f"<title>{html.escape(name)}</title>\n<style>{PAGE_STYLE}</style>\n"
         f"<script>{get_plotlyjs()}</script>\n</head>\n<body>\n"
         f"<h1>{html.escape(name)}</h1>\n"
-        "<div id=\"scene\"></div>\n"
+        "<div id=\"view-scene\"></div>\n"
         "<div id=\"controls\"><button id=\"play\" type=\"button\">Play</button>\n"
         "<input id=\"slider\" type=\"range\" min=\"0\" "
         f"max=\"{len(data['time']) - 1}\" value=\"0\" step=\"1\" aria-label=\"time\">\n"
         "<label>speed <select id=\"speed\"><option>1</option><option>2</option>"
         "<option selected>5</option><option>10</option></select>x</label>\n"
         "<span id=\"clock\"></span></div>\n"
-        "<div id=\"lower\"></div>\n"
+        "<div id=\"view-lower\"></div>\n"
         f"<script id=\"squadlift-data\" type=\"application/json\">{payload}</script>\n"
         f"<script>{PAGE_SCRIPT}</script>\n</body>\n</html>\n")
 

@@ -6,11 +6,11 @@ script moves the time. ``window.squadliftView`` exposes ``frames``, ``frame`` an
 PAGE_STYLE = """
 body { font-family: sans-serif; margin: 8px 16px; color: #222; }
 h1 { font-size: 16px; font-weight: normal; margin: 4px 0; }
-#scene { width: 100%; height: 560px; }
+#view-scene { width: 100%; height: 560px; }
 #controls { display: flex; align-items: center; gap: 12px; margin: 4px 0; }
 #slider { flex: 1; }
 #clock { font-family: monospace; min-width: 22em; }
-#lower { width: 100%; height: 420px; }
+#view-lower { width: 100%; height: 420px; }
 """
 
 PAGE_SCRIPT = r"""
@@ -22,8 +22,8 @@ PAGE_SCRIPT = r"""
   const TRAIL = 3.0, CUT_STUB = 0.2, CUT = 2, SLACK = 1;
   const ROPE_COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2",
                         "#7f7f7f", "#bcbd22", "#17becf"];
-  const sceneDiv = document.getElementById("scene");
-  const lowerDiv = document.getElementById("lower");
+  const sceneDiv = document.getElementById("view-scene");
+  const lowerDiv = document.getElementById("view-lower");
   const slider = document.getElementById("slider");
   const play = document.getElementById("play");
   const speed = document.getElementById("speed");
