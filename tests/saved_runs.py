@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from studies.scenario import Scenario
 from studies.loop.closed_loop import simulate
+from studies.scenario import Scenario
 
 CUT_TIME = 1.0
 DURATION = 2.0

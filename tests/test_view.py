@@ -13,9 +13,9 @@ import pandas as pd
 import pytest
 
 from studies.errors import ScenarioError
+from studies.loop.result import SimulationResult
 from studies.plots.recording import CUT, read_run
 from studies.plots.view import MAX_BYTES, View, view, view_html, write_view
-from studies.result import SimulationResult
 
 from .saved_runs import CUT_TIME
 
