@@ -10,6 +10,8 @@
 ``studies.cli.failure``           ``squadlift failure``
 ``studies.cli.survivability``     ``squadlift survivability``
 ``studies.cli.figures``           ``squadlift figures`` (and the figures of run and compare)
+``studies.cli.animate``           ``squadlift animate`` (and ``--animate`` of the others)
+``studies.cli.view``              ``squadlift view``
 ``studies.cli.allocators``        ``squadlift allocators``
 ================================ ============================================================
 """

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .animate import ANIMATION, animate_folders, animate_option
 from .options import (
     EXIT_CODES,
     FORMATTER,
@@ -29,6 +30,7 @@ def register(sub) -> None:
                      help="allocator specs (default: studies.loop.DEFAULT_ALLOCATORS)")
     cmp.add_argument("--out", default="results/compare", metavar="DIR",
                      help="output folder (default: results/compare)")
+    animate_option(cmp)
     cmp.set_defaults(handler=cmd_compare)
 
 
@@ -53,6 +55,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     comparison.write(out)
     compare_figures(out, {label: (r.timeseries, r.weights, r.scenario)
                           for label, r in comparison.results.items()})
+    if args.animate:
+        from ..loop.comparison import run_folder_name
+
+        names = [run_folder_name(k, label) for k, label in enumerate(comparison.results)]
+        animate_folders([(out / "runs" / name, out / "figures" / name / ANIMATION)
+                         for name in names], args.quiet)
     write_manifest(out, build_manifest(
         "compare", argv=command_line(args), scenario=scenario.to_dict(), allocators=specs,
         labels=list(comparison.results)))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .animate import animate_folders, animate_option, batch_runs
 from .options import EXIT_CODES, FORMATTER, jobs, parallel_options, quiet_options
 
 TABLE = (("allocator", "allocator"), ("ropes", "rope out"), ("kind", "kind"),
@@ -38,6 +39,7 @@ def register(sub) -> None:
                       help="output folder (default: results/failure/<spec name>)")
     fail.add_argument("--force", action="store_true", help="recompute every run")
     fail.add_argument("--no-figures", action="store_true", help="write the tables only")
+    animate_option(fail)
     fail.set_defaults(handler=cmd_failure)
 
 
@@ -50,6 +52,8 @@ def cmd_failure(args: argparse.Namespace) -> int:
     result = run_failure_study(spec, out, dask=args.dask, jobs=jobs(args), force=args.force,
                                progress=not args.quiet, figures=not args.no_figures)
     frame = result.table
+    if args.animate:
+        animate_folders(batch_runs(out), args.quiet)
     print(f"{spec.name}: {len(frame)} runs ({result.computed} computed, {result.skipped} "
           f"already complete, {result.failed} raised)")
     present = [(c, h) for c, h in TABLE if c in frame]

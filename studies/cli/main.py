@@ -1,5 +1,5 @@
 """The ``squadlift`` command line: run, compare, sweep, failure, survivability, figures,
-allocators.
+animate, view, allocators.
 
     squadlift run [SCENARIO.toml] [--allocator SPEC] [--set KEY=VALUE ...] [--out DIR]
     squadlift compare [SCENARIO.toml] [--allocators SPEC ...] [--set ...] [--out DIR]
@@ -7,6 +7,8 @@ allocators.
     squadlift failure SPEC.toml [--out DIR] [--dask local|ADDRESS] [--jobs N] [--force]
     squadlift survivability [SCENARIO.toml] [--out DIR] ...
     squadlift figures RESULT_DIR
+    squadlift animate RUN_FOLDER [--fps N] [--speed X] [--start S] [--end S] [--format gif|mp4]
+    squadlift view RUN_FOLDER [RUN_FOLDER ...] [--out FILE]
     squadlift allocators
 
 Without a scenario file the paper's Section 7 scenario is used; ``--set`` values are TOML
@@ -32,7 +34,8 @@ from ..batch.manifest import package_version
 from ..errors import ScenarioError
 from .options import EXIT_CODES, FORMATTER, fail
 
-COMMANDS = ("run", "compare", "sweep", "figures", "allocators", "failure", "survivability")
+COMMANDS = ("run", "compare", "sweep", "figures", "animate", "view", "allocators", "failure",
+            "survivability")
 """The subcommand modules of ``studies.cli``, in the order ``--help`` lists them."""
 
 

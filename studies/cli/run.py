@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from .animate import ANIMATION, animate_folders, animate_option
 from .options import (
     EXIT_CODES,
     FORMATTER,
@@ -31,6 +32,7 @@ def register(sub) -> None:
                      help="output folder (default: results/run)")
     run.add_argument("--describe", action="store_true",
                      help="print the scenario's fields (field, value, why) and exit")
+    animate_option(run)
     run.set_defaults(handler=cmd_run)
 
 
@@ -59,6 +61,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     result.to_csv(out)
     run_figures(out / "figures", result.timeseries, result.weights, result.scenario,
                 f"{scenario.name} / {result.allocator}")
+    if args.animate:
+        animate_folders([(out, out / "figures" / ANIMATION)], args.quiet)
     write_manifest(out, build_manifest(
         "run", argv=command_line(args), scenario=scenario.to_dict(), allocator=args.allocator,
         allocator_label=result.allocator, error=result.error))

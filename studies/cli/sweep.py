@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .animate import animate_folders, animate_option, batch_runs
 from .options import EXIT_CODES, FORMATTER, jobs, parallel_options, quiet_options
 
 
@@ -22,6 +23,7 @@ def register(sub) -> None:
                      help="output folder (default: results/sweeps/<spec name>)")
     swp.add_argument("--force", action="store_true",
                      help="recompute every run, complete or not")
+    animate_option(swp)
     swp.set_defaults(handler=cmd_sweep)
 
 
@@ -35,6 +37,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     result = run_sweep(spec, out, dask=args.dask, jobs=jobs(args), force=args.force,
                        progress=not args.quiet)
     summary = result.summary
+    if args.animate:
+        animate_folders(batch_runs(out), args.quiet)
     print(f"{spec.name}: {len(summary)} runs ({result.computed} computed, {result.skipped} "
           f"already complete, {result.failed} of those computed not ok)")
     rows = []
