@@ -69,3 +69,6 @@ def test_the_failure_notebook_runs_and_writes(tmp_path, kernel):  # noqa: F811
     assert set(redundancy.ropes) == {4, 6} and set(redundancy["ropes out"]) == {0, 1, 2}
     images = sum("image/png" in o.get("data", {}) for c in _code_cells(nb) for o in c.outputs)
     assert images == 1 + 2 + 2 + 2 * 2  # outcomes, transients, forces, helix + attitude x 2
+    views = [o["data"]["text/html"] for c in _code_cells(nb) for o in c.outputs
+             if "squadlift-data" in "".join(o.get("data", {}).get("text/html", ""))]
+    assert len(views) == 1 and "iframe srcdoc" in "".join(views[0])

@@ -87,6 +87,14 @@ def _images(nb: nbformat.NotebookNode) -> int:
                for out in cell.outputs)
 
 
+def _views(nb: nbformat.NotebookNode) -> list[str]:
+    """The inline views (``studies.plots.view``) a notebook shows: their HTML."""
+    pages = [out.get("data", {}).get("text/html", "") for cell in _code_cells(nb)
+             for out in cell.outputs]
+    return ["".join(p) if isinstance(p, list) else p for p in pages
+            if "squadlift-data" in "".join(p)]
+
+
 def _assert_files(folder: Path, names: list[str]) -> None:
     missing = [n for n in names if not (folder / n).is_file() or (folder / n).stat().st_size == 0]
     assert not missing, f"not written under {folder}: {missing}"
@@ -106,6 +114,9 @@ def test_paper_reproduction_runs_and_writes(tmp_path, kernel):
     assert bool(summary.loc["ideal ropes", "completed"])
     assert float(summary.loc["ideal ropes", "simulated_time"]) == pytest.approx(2.5)
     assert _images(nb) == 7  # four of the ideal run, three of the elastic one
+    views = _views(nb)
+    assert len(views) == 1 and views[0].startswith("<iframe srcdoc=")
+    assert "ideal ropes" in views[0] and "elastic ropes" in views[0]
 
 
 @pytest.mark.slow
