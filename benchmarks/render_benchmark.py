@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
     from studies.plots.animation import animate
     from studies.plots.recording import Recording
-    from studies.plots.view import write_view
+    from studies.plots.viewer import write_view
 
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)

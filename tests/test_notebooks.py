@@ -88,7 +88,7 @@ def _images(nb: nbformat.NotebookNode) -> int:
 
 
 def _views(nb: nbformat.NotebookNode) -> list[str]:
-    """The inline views (``studies.plots.view``) a notebook shows: their HTML."""
+    """The inline views (``studies.plots.viewer``) a notebook shows: their HTML."""
     pages = [out.get("data", {}).get("text/html", "") for cell in _code_cells(nb)
              for out in cell.outputs]
     return ["".join(p) if isinstance(p, list) else p for p in pages

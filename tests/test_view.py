@@ -1,4 +1,4 @@
-"""The view page (``studies.plots.view``): a valid, offline, self-contained HTML page that
+"""The view page (``studies.plots.viewer``): a valid, offline, self-contained HTML page that
 holds the data of every run it was given, decimated under its size ceiling, and the same page
 inline in Jupyter."""
 
@@ -15,7 +15,7 @@ import pytest
 from studies.errors import ScenarioError
 from studies.loop.result import SimulationResult
 from studies.plots.recording import CUT, read_run
-from studies.plots.view import MAX_BYTES, View, view, view_html, write_view
+from studies.plots.viewer import MAX_BYTES, View, view, view_html, write_view
 
 from .saved_runs import CUT_TIME
 

@@ -17,7 +17,7 @@ import shutil
 import numpy as np
 import pytest
 
-from studies.plots.view import write_view
+from studies.plots.viewer import write_view
 
 CHROMIUM_ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
                  "--disable-background-networking", "--disable-component-update",

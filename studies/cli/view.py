@@ -62,7 +62,7 @@ def run_folders(folders: list[str]) -> list[Path]:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from ..plots.view import write_view
+    from ..plots.viewer import write_view
 
     runs = run_folders(args.run_folders)
     if args.out:

@@ -6,7 +6,7 @@
 ``studies.plots.failure``   the failure study and the survivability map
 ``studies.plots.recording`` a saved run as scene geometry (``read_run``, ``Recording``)
 ``studies.plots.animation`` GIF / MP4 animations of a saved run (``animate``)
-``studies.plots.view``      the interactive HTML view of saved runs (``view``, ``write_view``)
+``studies.plots.viewer``    the interactive HTML view of saved runs (``view``, ``write_view``)
 ========================== =================================================================="""
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ _EXPORTS = {
     "read_run": ".recording",
     "Recording": ".recording",
     "animate": ".animation",
-    "view": ".view",
-    "write_view": ".view",
+    "view": ".viewer",
+    "write_view": ".viewer",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -33,7 +33,7 @@ import numpy as np
 from ..errors import ScenarioError
 from ..files import write_text
 from .recording import STATE_NAMES, Recording, RunSource
-from .view_page import PAGE_SCRIPT, PAGE_STYLE
+from .viewer_page import PAGE_SCRIPT, PAGE_STYLE
 
 MAX_BYTES = 10_000_000
 """Default ceiling of a page's size (bytes)."""

@@ -1,4 +1,4 @@
-"""The style and script of the view page (``studies.plots.view``): plotly.js draws, this
+"""The style and script of the view page (``studies.plots.viewer``): plotly.js draws, this
 script moves the time. ``window.squadliftView`` exposes ``frames``, ``frame`` and
 ``setFrame(i)`` (a Promise); ``document.body.dataset.frame`` is the frame last drawn and
 ``dataset.ready`` is set once both plots are up."""
