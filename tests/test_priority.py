@@ -4,13 +4,16 @@ allocator, against a brute-force multi-start reference over the same hard set.""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
 from scipy.optimize import minimize
 
 from allocation import AllocationError, AllocationStatus, inscribed_cones, make_allocator
 from allocation.qp import QPAllocator
-from tests.strategies import LOAD_WEIGHT, paper_problem
+from tests.strategies import LOAD_WEIGHT, feasible_problems, paper_problem
 
 SPECS = ["sqp", "socp:cone=inscribed", "socp:cone=linearized", "qp:backend=osqp",
          "qp:backend=daqp", "pinv"]
@@ -205,3 +208,15 @@ def test_a_closest_force_on_the_edge_of_reach_gives_bounded_forces(spec):
     assert np.linalg.norm(answer.forces, axis=1).max() <= 12.0 * (1 + 1e-4)
     if spec != "pinv":  # within (12)-(13) the force is about 4 N short; pinv ignores them
         assert 1.0 < np.linalg.norm(answer.residual_force) < 10.0
+
+
+@pytest.mark.parametrize("spec", ["sqp", "socp:cone=linearized", "qp:backend=daqp", "pinv"])
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=feasible_problems(n_choices=(4, 6), with_bounds=True, with_inactive=True))
+def test_random_feasible_wrenches_get_the_exact_answer_under_either_priority(spec, case):
+    problem, _ = case
+    prior = dataclasses.replace(problem, priority="force-first")
+    exact = make_allocator(spec).solve(problem)
+    answer = make_allocator(spec).solve(prior)
+    assert answer.status is exact.status
+    np.testing.assert_array_equal(answer.forces, exact.forces)

@@ -306,7 +306,7 @@ def _initial_state(loop: ClosedLoop, solver: Allocator) -> tuple[np.ndarray, np.
                                 s.rope_force_bound(), active, s.allocation.tie_break,
                                 s.allocation.priority)
     result = solver.solve(problem)
-    if not result.found:
+    if not result.usable:  # found, or degraded when the scenario asks for a priority
         raise ScenarioError("scenario", s.name, "the first sample's wrench has no allocation "
                             f"({result.status}: {result.message})")
     forces = np.array(result.forces)
