@@ -9,6 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from scipy.optimize import minimize
 
 from allocation import AllocationError, AllocationStatus, inscribed_cones, make_allocator
@@ -220,3 +221,31 @@ def test_random_feasible_wrenches_get_the_exact_answer_under_either_priority(spe
     answer = make_allocator(spec).solve(prior)
     assert answer.status is exact.status
     np.testing.assert_array_equal(answer.forces, exact.forces)
+
+
+@pytest.mark.parametrize("spec", SPECS)
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1))
+def test_any_wrench_gets_a_usable_answer_within_the_hard_set(spec, seed):
+    """Random attitudes, wrenches (net downward ones too), bounds and ropes out of service."""
+    from allocation import AllocationProblem
+    from dynamics.rotations import rotation
+    from tests.strategies import PAPER_SPHERE_HEIGHT, PAPER_SPHERE_RADIUS, PAPER_TIE_POINTS
+
+    rng = np.random.default_rng(seed)
+    eta = np.r_[rng.uniform(-0.3, 0.3, 2), rng.uniform(-np.pi, np.pi)]
+    force = np.r_[rng.normal(0.0, 8.0, 2), rng.uniform(-5.0, 80.0)]
+    try:
+        problem = AllocationProblem(PAPER_TIE_POINTS, rotation(eta), force,
+                                    rng.normal(0.0, 5.0, 3), PAPER_SPHERE_HEIGHT,
+                                    PAPER_SPHERE_RADIUS, float(rng.choice([10.0, 20.0, 40.0])),
+                                    rng.random(4) > 0.3, 0.01, priority="force-first")
+    except AllocationError:  # a tie point inside the sphere at this attitude
+        return
+    answer = make_allocator(spec).solve(problem)
+    assert answer.usable, answer.message
+    viol = answer.violations
+    worst = max(viol.bound, viol.inactive) if spec == "pinv" else viol.inequality
+    assert worst <= 1e-3 * max(1.0, float(np.abs(problem.wrench).max()))
+    # never further from the force asked than no force at all
+    assert np.linalg.norm(answer.residual_force) <= np.linalg.norm(force) * (1 + 1e-5) + 1e-6
