@@ -48,9 +48,11 @@ class AllocationStatus(StrEnum):
 class Allocation:
     """The answer to one ``AllocationProblem``.
 
-    ``forces`` ``(n, 3)`` is always finite. When ``found`` is false it holds the allocator's
-    best fallback (its last good solution with out-of-service ropes zeroed, or zeros) so a
-    loop may keep flying on it; ``violations`` then say how far it is from feasible.
+    ``forces`` ``(n, 3)`` is always finite. When ``degraded`` they are this problem's closest
+    wrench (``residual_force``, ``residual_torque``). When not ``usable`` they are the
+    allocator's best fallback (its last good solution with out-of-service ropes zeroed, or
+    zeros) so a loop may keep flying on it; ``violations`` then say how far it is from
+    feasible.
     """
 
     forces: np.ndarray
