@@ -5,6 +5,7 @@ allocator, against a brute-force multi-start reference over the same hard set.""
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import pytest
@@ -110,12 +111,21 @@ def reference(spec: str, problem, starts: int = 12, seed: int = 0):
     return force_miss, torque_miss
 
 
+@functools.cache
+def _reference(kind: str, case: str) -> tuple[float, float]:
+    """``reference`` once per hard set (both socp cones start on the inscribed set; both qp
+    backends share the polyhedral one) and case."""
+    spec = {"qp": "qp:backend=daqp"}.get(kind, kind)
+    problem = paper_problem(**INFEASIBLE[case], tie_break=0.01, priority="force-first")
+    return reference(spec, problem)
+
+
 @pytest.mark.parametrize("case", sorted(INFEASIBLE))
 @pytest.mark.parametrize("spec", SPECS)
 def test_prioritised_wrench_matches_a_brute_force_reference(spec, case):
     problem = paper_problem(**INFEASIBLE[case], tie_break=0.01, priority="force-first")
     answer = make_allocator(spec).solve(problem)
-    ref_force, ref_torque = reference(spec, problem)
+    ref_force, ref_torque = _reference(spec.split(":")[0], case)
     force_miss = float(np.linalg.norm(answer.residual_force))
     torque_miss = float(np.linalg.norm(answer.residual_torque))
     tol = 2e-3 * max(1.0, float(np.abs(problem.wrench).max()))
