@@ -21,6 +21,8 @@ from studies.loop.closed_loop import simulate
 from studies.loop.comparison import DEFAULT_ALLOCATORS
 from studies.scenario import Scenario
 
+from . import paper_reference
+
 PAPER = Scenario.paper()
 TIMING = ("alloc_time", "control_time", "dynamics_time")
 
@@ -145,3 +147,32 @@ def test_a_diverging_run_raises_and_keeps_what_it_computed():
 def test_bad_allocator_argument_raises_a_scenario_error():
     with pytest.raises(ScenarioError, match="allocator"):
         simulate(PAPER, 42)  # type: ignore[arg-type]
+
+
+def _close(actual: np.ndarray, expected: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Where ``actual`` differs from ``expected`` by more than 1e-6 relative (relative to the
+    value, with the column's own size as the floor near zero crossings)."""
+    bound = paper_reference.RTOL * np.maximum(np.abs(expected), scale)
+    return np.abs(actual - expected) > np.maximum(bound, paper_reference.SOLVER_NOISE)
+
+
+@pytest.mark.parametrize("spec", DEFAULT_ALLOCATORS)
+def test_paper_maneuver_reproduces_the_stored_reference(paper_runs, spec):
+    metrics, series, columns = paper_reference.load()
+    result = paper_runs[spec]
+    got = paper_reference.pinned_metrics(result)
+    assert set(got) == set(metrics[spec])
+    for name, expected in metrics[spec].items():
+        value = got[name]
+        if isinstance(expected, float) and np.isnan(expected):
+            assert np.isnan(value), name
+            continue
+        bound = max(paper_reference.RTOL * abs(expected), paper_reference.SOLVER_NOISE)
+        assert abs(value - expected) <= bound, (name, value, expected)
+    stored = series[spec]
+    now = paper_reference.pinned_series(result, PAPER.n)
+    assert now.shape == stored.shape and columns == paper_reference.series_columns(PAPER.n)
+    scale = np.abs(stored).max(axis=0)
+    bad = _close(now, stored, scale)
+    rows, cols = np.nonzero(bad)
+    assert not bad.any(), [(columns[j], int(i)) for i, j in zip(rows, cols, strict=True)][:10]
