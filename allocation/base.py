@@ -72,12 +72,15 @@ class Allocator(ABC):
                                   "must be an AllocationProblem")
         if self._previous is not None and self._previous.shape != (problem.n, 3):
             self.reset()
-        reason = problem.infeasibility_certificate()
-        if reason is not None:
+        reason = problem.infeasibility_certificate() if problem.defect is None else None
+        if problem.defect is not None:
+            outcome = Outcome(None, AllocationStatus.ILL_POSED, 0, problem.defect)
+        elif reason is not None:
             outcome = Outcome(None, AllocationStatus.INFEASIBLE, 0, reason)
         else:
             outcome = _guarded(self._solve, problem)
-        if problem.priority != "exact" and not outcome.status.found:
+        if problem.priority != "exact" and not outcome.status.found \
+                and outcome.status is not AllocationStatus.ILL_POSED:
             # the closest wrench the hard constraints allow (allocation.priority)
             from .priority import prioritised
 

@@ -131,6 +131,10 @@ class AllocationProblem:
     """Ropes in service ``(n,)`` bool."""
     wrench: np.ndarray = field(init=False, repr=False)
     """``(f, tau)`` ``(6,)``."""
+    defect: str | None = field(init=False, repr=False, default=None)
+    """Why (12) is ill-posed for this rotation (a tie point inside the sphere), or ``None``.
+    Only ``updated`` leaves one (the constructor raises instead); allocators answer such a
+    problem with the ``ill-posed`` status."""
 
     def __post_init__(self) -> None:
         pts = _array("tie_points", self.tie_points, 2)
@@ -185,6 +189,79 @@ class AllocationProblem:
         object.__setattr__(self, "sphere_height", r_o)
         object.__setattr__(self, "sphere_radius", radius)
         object.__setattr__(self, "tie_break", tie_break)
+
+    # -- the update path of a closed loop ---------------------------------------------------
+    def updated(self, rotation: np.ndarray, force: np.ndarray, torque: np.ndarray,
+                active: np.ndarray | None = None) -> AllocationProblem:
+        """This problem for another load ``rotation`` ``(3, 3)``, wrench ``force``, ``torque``
+        ``(3,)`` and ``active`` mask ``(n,)`` (``None``: every rope), checking only these.
+
+        The rest (tie points, sphere, bounds, tie-break) was validated when this problem was
+        built and is shared. Raises ``AllocationError`` on a bad argument; a rotation that
+        puts a tie point inside the sphere does NOT raise: the new problem carries the reason
+        in ``defect`` (and allocators answer it with the ``ill-posed`` status).
+        """
+        rot = rotation if type(rotation) is np.ndarray and rotation.dtype == np.float64 \
+            else np.array(rotation, dtype=float)
+        if rot.shape != (3, 3) or not math.isfinite(float(rot.sum())):
+            rot = _array("rotation", rotation, 2)
+            if rot.shape != (3, 3):
+                raise AllocationError("rotation", rotation, f"has shape {rot.shape}, "
+                                      "expected (3, 3)")
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rot.tolist()
+        off = max(abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0),
+                  abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
+                  abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0),
+                  abs(r00 * r01 + r10 * r11 + r20 * r21),
+                  abs(r00 * r02 + r10 * r12 + r20 * r22),
+                  abs(r01 * r02 + r11 * r12 + r21 * r22))
+        det = (r00 * (r11 * r22 - r12 * r21) - r01 * (r10 * r22 - r12 * r20)
+               + r02 * (r10 * r21 - r11 * r20))
+        if not off <= 1e-6 or det <= 0:
+            raise AllocationError("rotation", rotation, "is not a proper rotation matrix "
+                                  "(R^T R = I, det R = +1)")
+        wrench = np.empty(6)
+        wrench[:3] = force
+        wrench[3:] = torque
+        if not math.isfinite(float(wrench.sum())):
+            bad = "force" if not np.isfinite(wrench[:3]).all() else "torque"
+            raise AllocationError(bad, force if bad == "force" else torque,
+                                  "contains NaN or infinity")
+        if active is None:
+            mask = self.mask if self.all_active else np.ones(self.n, dtype=bool)
+        else:
+            mask = _mask(active, self.n)
+            if np.array_equal(mask, self.mask):
+                mask = self.mask
+        arms = self.tie_points @ rot.T
+        axes = arms.copy()
+        axes[:, 2] -= self.sphere_height
+        norms2 = np.einsum("ij,ij->i", axes, axes)
+        slack = norms2 - self.sphere_radius**2
+        new = object.__new__(AllocationProblem)
+        fields = new.__dict__
+        fields.update(self.__dict__)
+        for name in ("equality_matrix", "bounded", "all_active"):
+            fields.pop(name, None)  # cached: recomputed on demand
+        if mask is self.mask:
+            for name in ("bounded", "all_active"):
+                if name in self.__dict__:
+                    fields[name] = self.__dict__[name]
+        force_view, torque_view = wrench[:3], wrench[3:]
+        for value in (rot, arms, axes, slack, wrench, mask):
+            value.setflags(write=False)
+        norms = np.sqrt(norms2)
+        norms.setflags(write=False)
+        fields.update(rotation=rot, force=force_view, torque=torque_view, arms=arms, axes=axes,
+                      axis_norms=norms, cone_slack=slack, wrench=wrench, mask=mask,
+                      active=None if active is None else mask, defect=None)
+        if slack.min() <= 0:
+            bad = int(np.argmax(slack <= 0))
+            fields["defect"] = (
+                f"tie_points[{bad}] lies inside the constraint sphere (|R p - r_o e3| = "
+                f"{norms[bad]:.4g} <= r = {self.sphere_radius:.4g}): (12) is ill-posed "
+                "(NOTES section 3)")
+        return new
 
     # -- sizes and matrices ----------------------------------------------------------------
     @property

@@ -24,6 +24,8 @@ class AllocationStatus(StrEnum):
       prioritised wrench (``AllocationProblem.priority``): the forces keep every hard
       constraint of the allocator and come as close to (10) as they can, force first, then
       torque (``Allocation.residual_force``, ``residual_torque``). Usable, not ``found``.
+    - ``ILL_POSED``: the problem itself has no meaning at this rotation (a tie point inside
+      the constraint sphere, ``AllocationProblem.defect``): nothing was solved.
     """
 
     OPTIMAL = "optimal"
@@ -31,6 +33,7 @@ class AllocationStatus(StrEnum):
     INFEASIBLE = "infeasible"
     FAILED = "failed"
     DEGRADED = "degraded"
+    ILL_POSED = "ill-posed"
 
     @property
     def found(self) -> bool:

@@ -116,3 +116,53 @@ def test_tie_break_is_part_of_the_cost_not_of_the_papers_objective():
     plain, tied = paper_problem(), paper_problem(tie_break=0.01)
     assert plain.objective(forces) == tied.objective(forces)
     assert tied.cost(forces) == pytest.approx(plain.objective(forces) + 0.005 * 4 * 50.0)
+
+
+def _paper_problem(rot: np.ndarray, force, torque, active=None) -> AllocationProblem:
+    return AllocationProblem(PAPER_TIE_POINTS, rot, force, torque, PAPER_SPHERE_HEIGHT,
+                             PAPER_SPHERE_RADIUS, 40.0, active, 0.01)
+
+
+def test_updated_problem_equals_a_freshly_built_one():
+    first = _paper_problem(np.eye(3), [0, 0, 30.0], [0, 0, 0])
+    rot = rotation(np.array([0.1, -0.2, 0.7]))
+    active = np.array([True, False, True, True])
+    fresh = _paper_problem(rot, [1.0, -2.0, 31.0], [0.5, 0.1, -0.2], active)
+    updated = first.updated(rot, np.array([1.0, -2.0, 31.0]), np.array([0.5, 0.1, -0.2]),
+                            active)
+    for name in ("rotation", "force", "torque", "arms", "axes", "axis_norms", "cone_slack",
+                 "bounds", "mask", "wrench", "equality_matrix"):
+        np.testing.assert_allclose(getattr(updated, name), getattr(fresh, name), rtol=0,
+                                   atol=1e-14, err_msg=name)
+    assert updated.all_active is False and updated.bounded is True and updated.defect is None
+    assert first.mask.all()  # the original is untouched
+
+
+@pytest.mark.parametrize("field, args", [
+    ("rotation", (np.diag([1.0, 1.0, -1.0]), [0, 0, 30.0], [0, 0, 0])),
+    ("rotation", (np.full((3, 3), np.nan), [0, 0, 30.0], [0, 0, 0])),
+    ("force", (np.eye(3), [0, np.inf, 30.0], [0, 0, 0])),
+    ("torque", (np.eye(3), [0, 0, 30.0], [np.nan, 0, 0])),
+    ("active", (np.eye(3), [0, 0, 30.0], [0, 0, 0], np.ones(3, dtype=bool))),
+])
+def test_updated_problem_checks_what_changes(field, args):
+    first = _paper_problem(np.eye(3), [0, 0, 30.0], [0, 0, 0])
+    with pytest.raises(AllocationError) as info:
+        first.updated(*args)
+    assert info.value.field == field
+
+
+def test_a_rotation_that_puts_a_tie_point_in_the_sphere_is_an_ill_posed_status_not_an_error():
+    from allocation import AllocationStatus, make_allocator
+
+    first = _paper_problem(np.eye(3), [0, 0, 30.0], [0, 0, 0])
+    tilted = rotation(np.array([0.0, -1.2, 0.0]))  # tie point 1 rises into the sphere
+    with pytest.raises(AllocationError):
+        _paper_problem(tilted, [0, 0, 30.0], [0, 0, 0])
+    problem = first.updated(tilted, np.array([0, 0, 30.0]), np.zeros(3))
+    assert problem.defect is not None and "ill-posed" in problem.defect
+    solver = make_allocator("qp:backend=daqp")
+    good = solver.solve(first)
+    result = solver.solve(problem)
+    assert result.status is AllocationStatus.ILL_POSED and not result.found
+    np.testing.assert_array_equal(result.forces, good.forces)  # the allocator's fallback
