@@ -197,6 +197,10 @@ class AdaptiveElement:
         """Input weights ``(n, n1 + 1, n2)`` (a copy); row 0 is the bias."""
         return self._V.copy()
 
+    def first_weights(self) -> np.ndarray:
+        """Output weights of the first agent ``(n2 + 1, 3)`` (a copy; Fig. 5, 6 log them)."""
+        return self._W[0].copy()
+
     def set_weights(self, W: np.ndarray | None = None, V: np.ndarray | None = None) -> None:
         """Overwrite the weights (tests, warm starts): ``W`` ``(n, n2+1, 3)``, ``V``
         ``(n, n1+1, n2)``."""

@@ -23,7 +23,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from dynamics.errors import ModelError
-from dynamics.rotations import E3
+from dynamics.rotations import E3, cross_rows, world_rate_map
 from dynamics.validation import finite_array, non_negative, positive
 
 DEFAULT_SLACK_FORCE = 1e-3
@@ -232,4 +232,40 @@ class CommandGenerator:
                forces: np.ndarray) -> FilteredCommand:
         """Filtered references and their derivatives at this sample, each ``(n, 3)``."""
         return self.filter.update(self.references(load_position, load_rotation, forces))
+
+    # -- the generator interface the closed loop calls (shared with the load-frame one) -----
+    def start(self, load: np.ndarray, rotation: np.ndarray, forces: np.ndarray,
+              lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Start at rest on this load state and allocation; returns where each quad-rotor
+        starts and its velocity, ``(points (n, 3), velocities (n, 3))``.
+
+        ``load`` ``(12,)`` is ``[xi, eta, xi_dot, eta_dot]``, ``rotation`` its ``R`` (3, 3),
+        ``forces`` the first allocation ``(n, 3)``, ``lengths`` the rope lengths ``(n,)``. The
+        filter starts in its steady state on the load's ramp (it lags ``2 zeta / w`` behind),
+        and the quad-rotors on the filtered reference, so that nothing jumps at t = 0.
+        """
+        xi, eta, xi_dot, eta_dot = load[0:3], load[3:6], load[6:9], load[9:12]
+        self.lengths[:] = lengths
+        self.reset(xi, rotation, forces)
+        points = self.references(xi, rotation, forces)  # (16)
+        omega = world_rate_map(eta) @ eta_dot
+        velocities = xi_dot + cross_rows(omega, points - xi)
+        points = points - self.filter.spec.lag * velocities
+        self.filter.reset(points, velocities)
+        return points, velocities
+
+    def sample(self, load: np.ndarray, rotation: np.ndarray, v_position: np.ndarray,
+               v_attitude: np.ndarray, forces: np.ndarray,
+               lengths: np.ndarray) -> tuple[FilteredCommand, np.ndarray]:
+        """One sample of C: the filtered references (value, rate, acceleration ``(n, 3)``)
+        and the raw (16) points ``(n, 3)``.
+
+        ``load`` ``(12,)`` ``[xi, eta, xi_dot, eta_dot]``, ``rotation`` ``R`` (3, 3), the load
+        controller's pseudo-controls ``v_position``, ``v_attitude`` (9) ``(3,)`` (unused
+        here: the whole point is filtered), rope ``forces`` ``(n, 3)`` and ``lengths``
+        ``(n,)``.
+        """
+        self.lengths[:] = lengths
+        points = self.references(load[0:3], rotation, forces)  # (16)
+        return self.filter.update(points), points
 

@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from dynamics.errors import ModelError
-from dynamics.rotations import E3
+from dynamics.rotations import E3, cross_rows, world_rate_map, world_rate_map_dot
 from dynamics.validation import finite_array, non_negative
 
 from .command import CommandFilter, FilteredCommand, FilterSpec
@@ -129,3 +129,31 @@ class LoadFrameCommandGenerator:
                             + h.acceleration @ head.T)
         return (FilteredCommand(ref_position, ref_velocity, ref_acceleration),
                 position + arm + raw @ head.T)
+
+    # -- the generator interface the closed loop calls (shared with CommandGenerator) -------
+    def start(self, load: np.ndarray, rotation: np.ndarray, forces: np.ndarray,
+              lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Start at rest on the rope vectors of ``forces`` ``(n, 3)`` for the load state
+        ``load`` ``(12,)`` (``[xi, eta, xi_dot, eta_dot]``, ``rotation`` its ``R``); returns
+        where each quad-rotor starts and its velocity ``(points (n, 3), velocities (n, 3))``."""
+        xi, eta, xi_dot, eta_dot = load[0:3], load[3:6], load[6:9], load[9:12]
+        self.reset(eta[2], forces, lengths)
+        points = self.points(xi, rotation, eta[2], self.filter.value)
+        omega = world_rate_map(eta) @ eta_dot
+        return points, xi_dot + cross_rows(omega, points - xi)
+
+    def sample(self, load: np.ndarray, rotation: np.ndarray, v_position: np.ndarray,
+               v_attitude: np.ndarray, forces: np.ndarray,
+               lengths: np.ndarray) -> tuple[FilteredCommand, np.ndarray]:
+        """One sample of C from the load state ``load`` ``(12,)``, its ``rotation``, the load
+        controller's pseudo-controls ``v_position``, ``v_attitude`` (9) ``(3,)`` (the
+        commanded accelerations), rope ``forces`` ``(n, 3)`` and ``lengths`` ``(n,)``: the
+        filtered references and the raw (16) points, as ``update``."""
+        eta, eta_dot = load[3:6], load[9:12]
+        q = world_rate_map(eta)
+        omega = q @ eta_dot
+        alpha = q @ v_attitude + world_rate_map_dot(eta, eta_dot) @ eta_dot
+        # the heading frame turns at the world yaw rate omega_z (= psi' only when level)
+        return self.update(load[0:3], load[6:9], rotation, omega[2], omega, v_position,
+                           alpha[2], alpha, forces, lengths)
+

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from studies.compare import DEFAULT_ALLOCATORS
-from studies.result import SimulationResult
+from studies.loop.closed_loop import simulate
+from studies.loop.comparison import DEFAULT_ALLOCATORS
+from studies.loop.result import SimulationResult
 from studies.scenario import Scenario
-from studies.simulate import simulate
 
 FOLDER = Path(__file__).resolve().parent / "reference"
 METRICS_FILE = FOLDER / "paper_metrics.json"

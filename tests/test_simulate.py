@@ -176,3 +176,17 @@ def test_paper_maneuver_reproduces_the_stored_reference(paper_runs, spec):
     bad = _close(now, stored, scale)
     rows, cols = np.nonzero(bad)
     assert not bad.any(), [(columns[j], int(i)) for i, j in zip(rows, cols, strict=True)][:10]
+
+
+def test_every_stage_of_a_sample_is_timed_and_the_columns_add_up():
+    from studies.loop.timer import STAGES
+
+    result = simulate(PAPER.with_values({"simulation.duration": 0.2}), "qp:backend=daqp")
+    s = result.summary
+    stages = [s[f"time_{name}"] for name in STAGES]
+    assert all(v > 0 for v in stages)
+    assert s["time_allocation"] == pytest.approx(s["time_allocate"])
+    assert s["time_control"] == pytest.approx(s["time_wrench"] + s["time_command"]
+                                              + s["time_quads"])
+    assert s["time_dynamics"] == pytest.approx(s["time_plant"])
+    assert sum(stages) <= s["wall_time"]

@@ -1,19 +1,25 @@
-"""The closed loop of the paper's Figure 2, one scenario and one allocator:
+"""The closed loop of the paper's Figure 2, one scenario and one allocator, as five stages:
 
-    load state -> LoadController (6)-(9) -> wrench (f, tau_world)
-      -> AllocationProblem (10)-(13) -> allocator.solve -> rope forces F_i
-      -> CommandGenerator (16) + filter -> QuadController (23)-(32) + adaptive element
-      -> rotor speeds (22) -> CoupledSystem (load + quads + ropes + wind), RK4 over one sample
+    wrench    load state -> LoadController (6)-(9) -> wrench (f, tau_world)
+    allocate  AllocationProblem (10)-(13), updated in place of a new one -> allocator.solve
+              -> rope forces F_i (the allocator's own fallback when it finds none)
+    command   CommandGenerator (16) + filter -> quad-rotor references
+    quads     QuadController (23)-(32) + adaptive element -> rotor speeds (22)
+    plant     CoupledSystem (load + quads + ropes + wind), RK4 over one sample, with the
+              failures (cut ropes, stopped motors) applied inside (``LoopPlant``)
 
-``simulate(scenario, allocator)`` builds the models once (``ClosedLoop``), runs the samples
-and returns a ``SimulationResult``. The allocator (a name such as ``"qp:backend=daqp"`` or an
-``Allocator`` instance) is warm-started from sample to sample; when it does not find a
-solution the loop holds the last good forces (ropes out of service zeroed) and records the
-status. Rope models: ``ideal`` (the load receives the forces the loop applies, each quad
-their opposite) or ``elastic`` (tension-only springs; each quad is sent to the rest length
-plus the stretch that gives its allocated tension). Failure events (``Scenario.failures``)
-cut ropes or stop motors in the plant at their time, and take the agent out of the
-allocation (``active``) after their detection delay.
+``simulate(scenario, allocator)`` builds the models once (``ClosedLoop.build``), validates the
+run's allocation problem once (``ClosedLoop.start``), runs ``ClosedLoop.sample`` per sample
+(each stage timed by a ``StageTimer``), records each ``Sample`` (``SimulationLog.record``) and
+returns a ``SimulationResult``. The allocator (a name such as ``"qp:backend=daqp"`` or an
+``Allocator`` instance) is warm-started from sample to sample; when it finds no solution the
+loop flies its ``fallback`` (the last good forces, ropes out of service zeroed) and records the
+status (``ill-posed`` when a tie point entered the constraint sphere). Rope models: ``ideal``
+(the load receives the forces the loop applies, each quad their opposite) or ``elastic``
+(tension-only springs; each quad is sent to the rest length plus the stretch that gives its
+allocated tension). Failure events (``Scenario.failures``) cut ropes or stop motors in the
+plant at their time, and take the agent out of the allocation (``active``) after their
+detection delay.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from allocation import AllocationError, AllocationProblem, Allocator, make_allocator
+from allocation import Allocation, AllocationProblem, Allocator, make_allocator
 from allocation.problem import batch_violations
 from control import (
     AdaptiveParams,
@@ -37,7 +43,10 @@ from control import (
     QuadController,
     QuadGains,
 )
+from control.load import LoadCommand
 from control.load_frame import LoadFrameCommandGenerator
+from control.quad import QuadCommand
+from control.trajectory import LoadReference
 from dynamics.errors import ModelError
 from dynamics.quadrotor import Quadrotor
 from dynamics.rigid_body import RigidBody
@@ -47,7 +56,6 @@ from dynamics.rotations import (
     rotation,
     thrust_attitude,
     world_rate_map,
-    world_rate_map_dot,
 )
 from dynamics.system import CoupledSystem, PlantInput
 from dynamics.wind import GaussianGust
@@ -55,16 +63,50 @@ from dynamics.wind import GaussianGust
 from ..errors import DivergenceError, ScenarioError
 from ..scenario.model import Scenario
 from .result import SimulationLog, SimulationResult, summarize
+from .timer import STAGES, StageTimer
+
+WRENCH, ALLOCATE, COMMAND, QUADS, PLANT, RECORD = range(len(STAGES))
 
 E3 = np.array([0.0, 0.0, 1.0])
 
 
+@dataclass(slots=True)
+class Sample:
+    """What one sample of the loop produced (``SimulationLog.record`` takes it).
+
+    ``x`` the state at ``t`` ``(12 (n + 1),)``; ``reference`` the load's; ``wrench`` the load
+    controller's command (6)-(9); ``allocation`` the allocator's answer; ``forces`` the rope
+    forces the loop flew ``(n, 3)`` (the allocation, its fallback, after the force lag);
+    ``references`` the filtered quad-rotor references and ``points`` the raw (16) points
+    ``(n, 3)``; ``applied`` the forces the ropes applied to the load ``(n, 3)``; ``quad`` the
+    quad-rotor controller's command; ``active`` the agents the allocator counted on
+    ``(n,)`` or ``None``; ``weights`` the adaptive elements' ``(|W_xi| (n,), |W_eta| (n,),
+    W_xi[0], W_eta[0])`` after this sample's learning step.
+    """
+
+    k: int
+    t: float
+    x: np.ndarray
+    reference: LoadReference
+    wrench: LoadCommand
+    allocation: Allocation
+    forces: np.ndarray
+    references: FilteredCommand
+    points: np.ndarray
+    applied: np.ndarray
+    quad: QuadCommand
+    active: np.ndarray | None
+    weights: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
 @dataclass
 class ClosedLoop:
-    """The models a scenario builds, once (the "transcription" of the scenario)."""
+    """The models a scenario builds, once (the "transcription" of the scenario), and the
+    stages of one sample of Figure 2: ``wrench``, ``allocate``, ``command``, ``quads``,
+    ``plant``, chained by ``sample``."""
 
     scenario: Scenario
-    plant: CoupledSystem
+    plant: LoopPlant
     load_controller: LoadController
     generator: CommandGenerator | LoadFrameCommandGenerator
     quad_controller: QuadController
@@ -76,9 +118,14 @@ class ClosedLoop:
     """l_i of (16) (the rope's rest length for elastic ropes), m."""
     compliance: float
     """1 / stiffness for elastic ropes (the stretch per newton), 0 for ideal ones; m/N."""
+    solver: Allocator | None = None
+    failures: FailureSchedule | None = None
+    _problem: AllocationProblem | None = None
+    _held: np.ndarray | None = None
 
     @classmethod
-    def build(cls, scenario: Scenario) -> ClosedLoop:
+    def build(cls, scenario: Scenario, solver: Allocator | None = None) -> ClosedLoop:
+        """The loop of ``scenario``, allocating with ``solver`` (reset here)."""
         s = scenario
         tie = s.load.tie_point_array()
         n = tie.shape[0]
@@ -91,8 +138,10 @@ class ClosedLoop:
         wind = None
         if s.wind.enabled:
             wind = GaussianGust(s.wind.amplitude, s.wind.centre, s.wind.width)
-        plant = CoupledSystem(load, quad, tie, rope, wind, wind_on_load=s.wind.on_load,
-                              wind_on_quads=s.wind.on_quads)
+        failures = FailureSchedule(s)
+        plant = LoopPlant(CoupledSystem(load, quad, tie, rope, wind, wind_on_load=s.wind.on_load,
+                                        wind_on_quads=s.wind.on_quads),
+                          failures, s.simulation.substeps)
         m = s.model
         load_model = RigidBody(s.load.mass * m.load_mass,
                                np.diag(s.load.inertia) * m.load_inertia, name="load_model")
@@ -117,8 +166,122 @@ class ClosedLoop:
         t = s.trajectory
         trajectory = Helix(t.radius, t.angular_rate, t.climb_rate, t.start_height)
         compliance = 0.0 if s.rope.model == "ideal" else 1.0 / s.rope.stiffness
+        if solver is not None:
+            solver.reset()
         return cls(s, plant, load_controller, generator, quad_controller, trajectory, rope, tie,
-                   quad_model, s.rope.length, compliance)
+                   quad_model, s.rope.length, compliance, solver, failures)
+
+    # -- the start ------------------------------------------------------------------------
+    def start(self) -> np.ndarray:
+        """Start on the reference: the load at its pose and velocity, each quad-rotor at its
+        (16) point for the allocation of the first sample, moving with the load, tilted to
+        give the thrust it needs; filters and controllers reset there. Validates the
+        allocation problem of the run (the samples update it). Returns the state
+        ``(12 (n + 1),)``."""
+        s = self.scenario
+        ref = self.trajectory(0.0)
+        cmd = self.load_controller.wrench(ref.position, ref.attitude, ref.velocity, ref.rate, ref)
+        rot = rotation(ref.attitude)
+        _, _, active = self.failures.masks(0.0)
+        a = s.allocation
+        self._problem = AllocationProblem(self.tie_points, rot, cmd.force, cmd.torque,
+                                          a.sphere_height, a.sphere_radius,
+                                          s.rope_force_bound(), active, a.tie_break,
+                                          a.priority)
+        result = self.solver.solve(self._problem)
+        if not result.usable:  # found, or degraded when the scenario asks for a priority
+            raise ScenarioError("scenario", s.name, "the first sample's wrench has no "
+                                f"allocation ({result.status}: {result.message})")
+        forces = np.array(result.forces)
+        self._held = forces.copy()
+        lengths = self.rope.length_for_tension(np.linalg.norm(forces, axis=1))
+        load = np.concatenate([ref.position, ref.attitude, ref.velocity, ref.rate])
+        points, velocities = self.generator.start(load, rot, forces, lengths)
+        omega = world_rate_map(ref.attitude) @ ref.rate
+        q = self.quad_model
+        accel = ref.acceleration + cross_rows(omega, cross_rows(omega, points - ref.position))
+        thrust_vec = q.mass * (accel + q.gravity * E3) + forces
+        attitudes, _ = thrust_attitude(thrust_vec, s.quad_control.yaw)
+        rates = np.zeros((s.n, 3))
+        self.quad_controller.reset(points, attitudes, velocities, rates)
+        return np.concatenate([load, np.column_stack([points, attitudes, velocities,
+                                                      rates]).ravel()])
+
+    # -- one sample of Figure 2 -----------------------------------------------------------
+    def sample(self, k: int, x: np.ndarray, timer: StageTimer) -> tuple[Sample, np.ndarray]:
+        """Sample ``k`` from state ``x``: every stage once, each lap timed. Returns the
+        sample and the state one ``dt`` later."""
+        t = k * self.scenario.simulation.dt
+        ref, cmd = self.wrench(t, x)
+        timer.lap(k, WRENCH)
+        result, forces, rot, active = self.allocate(t, x, cmd)
+        timer.lap(k, ALLOCATE)
+        refs, points = self.command(x, rot, cmd, forces)
+        timer.lap(k, COMMAND)
+        applied = self.plant.forces(t, x, forces)
+        qcmd, weights = self.quads(x, refs, applied, forces)
+        timer.lap(k, QUADS)
+        x_next = self.plant.step(t, x, self.scenario.simulation.dt, qcmd.rotor_speeds_sq,
+                                 forces)
+        timer.lap(k, PLANT)
+        return Sample(k, t, x, ref, cmd, result, forces, refs, points, applied, qcmd, active,
+                      weights), x_next
+
+    def wrench(self, t: float, x: np.ndarray) -> tuple[LoadReference, LoadCommand]:
+        """The load reference at ``t`` and the load controller's wrench (6)-(9); raises
+        ``ModelError`` when the load error exceeds ``simulation.divergence_limit``."""
+        load = x[:12]
+        ref = self.trajectory(t)
+        err = float(np.linalg.norm(ref.position - load[0:3]))
+        limit = self.scenario.simulation.divergence_limit
+        if err > limit:
+            raise ModelError("load position error", err,
+                             f"exceeds simulation.divergence_limit = {limit}")
+        return ref, self.load_controller.wrench(load[0:3], load[3:6], load[6:9], load[9:12],
+                                                ref)
+
+    def allocate(self, t: float, x: np.ndarray, cmd: LoadCommand
+                 ) -> tuple[Allocation, np.ndarray, np.ndarray, np.ndarray | None]:
+        """(10)-(15): the allocator's answer for this sample's rotation and wrench, and the
+        forces to fly ``(n, 3)`` (the allocator's own fallback when it found none; after the
+        force lag). Returns ``(allocation, forces, R (3, 3), active (n,) or None)``."""
+        rot = rotation(x[3:6])
+        active = self.failures.active(t)
+        problem = self._problem.updated(rot, cmd.force, cmd.torque, active)
+        result = self.solver.solve(problem)
+        # found, or degraded: this sample's own answer; else the allocator's own fallback
+        forces = result.forces if result.usable else self.solver.fallback(problem)
+        lag = self.scenario.allocation.force_lag
+        if lag > 0.0:  # the ropes' forces follow the allocation with a lag
+            smooth = self.scenario.simulation.dt / (lag + self.scenario.simulation.dt)
+            self._held = self._held + smooth * (forces - self._held)
+            forces = self._held if active is None else self._held * active[:, None]
+        return result, forces, rot, active
+
+    def command(self, x: np.ndarray, rot: np.ndarray, cmd: LoadCommand,
+                forces: np.ndarray) -> tuple[FilteredCommand, np.ndarray]:
+        """The command generator C: filtered quad-rotor references and the raw (16) points,
+        with each rope's length for its force (its rest length plus the stretch)."""
+        lengths = self.rest_length + self.compliance * np.sqrt(
+            np.einsum("ij,ij->i", forces, forces))
+        return self.generator.sample(x[:12], rot, cmd.v_position, cmd.v_attitude, forces,
+                                     lengths)
+
+    def quads(self, x: np.ndarray, refs: FilteredCommand, applied: np.ndarray,
+              forces: np.ndarray) -> tuple[QuadCommand, tuple[np.ndarray, ...]]:
+        """The quad-rotor controllers (23)-(32) with the adaptive element, fed forward the
+        measured or the allocated rope forces; their command and the adaptive weights."""
+        n = self.scenario.n
+        quads = x[12:].reshape(n, 12)
+        qc = self.scenario.quad_control
+        feedforward = applied if qc.rope_feedforward == "measured" else forces
+        ctrl = self.quad_controller
+        qcmd = ctrl.update(quads[:, 0:3], quads[:, 3:6], quads[:, 6:9], quads[:, 9:12], refs,
+                           feedforward, qc.yaw)
+        xi_el, eta_el = ctrl.adaptive_position, ctrl.adaptive_attitude
+        weights = (xi_el.weight_norms()[0], eta_el.weight_norms()[0], xi_el.first_weights(),
+                   eta_el.first_weights())
+        return qcmd, weights
 
 
 def _quad(s: Scenario, mass_scale: float, inertia_scale: float, name: str) -> Quadrotor:
@@ -138,17 +301,70 @@ def _adaptive(s: Scenario) -> tuple[AdaptiveParams, AdaptiveParams]:
     return position, attitude
 
 
+class FailureSchedule:
+    """The scenario's failure events as masks over time: what the plant suffers (a cut rope
+    transmits nothing, a quad-rotor whose motors stopped gives no thrust and pulls nothing)
+    and which agents the allocator still counts on (after each event's detection delay)."""
+
+    def __init__(self, scenario: Scenario):
+        self.n = scenario.n
+        self.events = tuple(scenario.failures)
+
+    def masks(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(rope_intact, motor_ok, active)`` ``(n,)`` bool at time ``t``."""
+        intact, motor, active = (np.ones(self.n, dtype=bool) for _ in range(3))
+        for event in self.events:
+            if t >= event.time:
+                (intact if event.kind == "rope_cut" else motor)[event.agent] = False
+            if t >= event.time + event.detection_delay:
+                active[event.agent] = False
+        return intact, motor, active
+
+    def active(self, t: float) -> np.ndarray | None:
+        """The agents in service for the allocation ``(n,)``, or ``None`` (no failures)."""
+        return self.masks(t)[2] if self.events else None
+
+
 def failure_masks(scenario: Scenario, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(rope_intact, motor_ok, active)`` ``(n,)`` at time ``t``: what the plant suffers and
     which agents the allocator still counts on (failed ones after their detection delay)."""
-    n = scenario.n
-    intact, motor, active = (np.ones(n, dtype=bool) for _ in range(3))
-    for event in scenario.failures:
-        if t >= event.time:
-            (intact if event.kind == "rope_cut" else motor)[event.agent] = False
-        if t >= event.time + event.detection_delay:
-            active[event.agent] = False
-    return intact, motor, active
+    return FailureSchedule(scenario).masks(t)
+
+
+class LoopPlant:
+    """The plant P of Figure 2 as the loop drives it: the coupled system with the failure
+    schedule applied inside (cut ropes and stopped motors masked here, nowhere else).
+
+    ``forces(t, x, allocated)`` is what the ropes apply to the load ``(n, 3)`` at state ``x``;
+    ``step(t, x, dt, rotor_speeds_sq, allocated)`` advances one sample (RK4)."""
+
+    def __init__(self, system: CoupledSystem, failures: FailureSchedule, substeps: int):
+        self.system = system
+        self.failures = failures
+        self.substeps = substeps
+        self.ideal = isinstance(system.rope, IdealRope)
+        self._idle = np.zeros((system.n, 4))
+
+    def _input(self, t: float, rotor_speeds_sq: np.ndarray,
+               allocated: np.ndarray) -> PlantInput:
+        intact = motor = None
+        if self.failures.events:
+            intact, motor, _ = self.failures.masks(t)
+        # ideal ropes transmit the allocated forces, nothing from a quad-rotor without motors
+        transmitted = None
+        if self.ideal:
+            transmitted = allocated if motor is None else allocated * motor[:, None]
+        return PlantInput(rotor_speeds_sq, transmitted, intact, motor)
+
+    def forces(self, t: float, x: np.ndarray, allocated: np.ndarray) -> np.ndarray:
+        """Force each rope applies to the load ``(n, 3)`` at ``t``, ``x``."""
+        return self.system.rope_forces(x, self._input(t, self._idle, allocated))
+
+    def step(self, t: float, x: np.ndarray, dt: float, rotor_speeds_sq: np.ndarray,
+             allocated: np.ndarray) -> np.ndarray:
+        """The state ``(12 (n + 1),)`` at ``t + dt``."""
+        return self.system.step(t, x, dt, self._input(t, rotor_speeds_sq, allocated),
+                                self.substeps)
 
 
 def resolve_allocator(allocator: str | Allocator) -> Allocator:
@@ -170,171 +386,37 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
     """
     if not isinstance(scenario, Scenario):
         raise ScenarioError("scenario", type(scenario).__name__, "must be a Scenario")
-    solver = resolve_allocator(allocator)
-    solver.reset()
-    loop = ClosedLoop.build(scenario)
+    loop = ClosedLoop.build(scenario, resolve_allocator(allocator))
     sim = scenario.simulation
-    n, dt, substeps = scenario.n, sim.dt, sim.substeps
-    steps = max(1, int(round(sim.duration / dt)))
-    log = SimulationLog(steps, n, scenario.adaptive.hidden)
-    x, forces = _initial_state(loop, solver)
-    last_good = forces.copy()
-    held = forces.copy()
-    lag = scenario.allocation.force_lag
-    smooth = dt / (lag + dt)
-    alloc = scenario.allocation
-    tie, ideal = loop.tie_points, scenario.rope.model == "ideal"
-    bound = scenario.rope_force_bound()
-    yaw = np.full(n, scenario.quad_control.yaw)
-    measured = scenario.quad_control.rope_feedforward == "measured"
-    idle = np.zeros((n, 4))
+    steps = max(1, int(round(sim.duration / sim.dt)))
+    log = SimulationLog(steps, scenario.n, scenario.adaptive.hidden)
+    timer = StageTimer(steps)
     every = max(1, steps // 100)
     error: str | None = None
+    x = loop.start()
     start = time.perf_counter()
     for k in range(steps):
-        t = k * dt
         try:
-            intact, motor, active = failure_masks(scenario, t) if scenario.failures else (
-                None, None, None)
-            load, quads = x[:12], x[12:].reshape(n, 12)
-            ref = loop.trajectory(t)
-            err = float(np.linalg.norm(ref.position - load[0:3]))
-            if err > sim.divergence_limit:
-                raise ModelError("load position error", err,
-                                 f"exceeds simulation.divergence_limit = {sim.divergence_limit}")
-            c0 = time.perf_counter()
-            cmd = loop.load_controller.wrench(load[0:3], load[3:6], load[6:9], load[9:12], ref)
-            a0 = time.perf_counter()
-            rot = rotation(load[3:6])
-            try:
-                problem = AllocationProblem(tie, rot, cmd.force, cmd.torque,
-                                            alloc.sphere_height, alloc.sphere_radius, bound,
-                                            active, alloc.tie_break, alloc.priority)
-            except AllocationError as exc:
-                # the load tilted so far that a tie point entered the sphere: (12) has no
-                # meaning there; record it as a status and fly on the last good forces
-                result = IllPosed(str(exc))
-            else:
-                result = solver.solve(problem)
-            a1 = time.perf_counter()
-            if result.usable:  # found, or degraded: this sample's own answer
-                forces = result.forces
-                last_good = forces
-            else:
-                forces = last_good if active is None else last_good * active[:, None]
-            if smooth < 1.0:  # the ropes' forces follow the allocation with a lag
-                held = held + smooth * (forces - held)
-                forces = held if active is None else held * active[:, None]
-            refs, points = _references(loop, load, rot, cmd, forces)
-            transmitted = forces if motor is None else forces * motor[:, None]
-            if ideal:
-                applied = transmitted if intact is None else transmitted * intact[:, None]
-            else:
-                applied = loop.plant.rope_forces(x, PlantInput(idle, None, intact, motor))
-            feedforward = applied if measured else forces
-            qcmd = loop.quad_controller.update(quads[:, 0:3], quads[:, 3:6], quads[:, 6:9],
-                                               quads[:, 9:12], refs, feedforward, yaw)
-            c1 = time.perf_counter()
-            u = PlantInput(qcmd.rotor_speeds_sq, transmitted if ideal else None, intact, motor)
-            _record(log, k, t, x, ref, cmd, forces, applied, refs.value, points, loop, qcmd, result,
-                    active, a1 - a0, (a0 - c0) + (c1 - a1))
-            d0 = time.perf_counter()
-            x = loop.plant.step(t, x, dt, u, substeps)
-            log.dynamics_time[k] = time.perf_counter() - d0
-            log.count = k + 1
+            timer.start()
+            sample, x = loop.sample(k, x, timer)
+            log.record(sample)
+            timer.lap(k, RECORD)
         except (ModelError, FloatingPointError, np.linalg.LinAlgError) as exc:
-            error = f"t = {t:.3f} s: {exc}"
-            log.count = max(log.count, k)
+            error = f"t = {k * sim.dt:.3f} s: {exc}"
             break
         if progress is not None and (k + 1) % every == 0:
             progress(k + 1, steps)
     wall = time.perf_counter() - start
+    log.set_times(timer)
     log.trim()
     _violations(log, scenario)
-    simulated = log.count * dt
-    summary = summarize(log, simulated, wall, ideal, n)
-    weights = log.w_first
-    res = SimulationResult(scenario.to_dict(), solver.label, log.frame(), summary, weights,
-                           wall, error)
+    summary = summarize(log, log.count * sim.dt, wall, loop.plant.ideal, scenario.n)
+    res = SimulationResult(scenario.to_dict(), loop.solver.label, log.frame(), summary,
+                           log.w_first, wall, error)
     if error is not None:
-        raise DivergenceError(f"{scenario.name} with {solver.label} diverged at {error}", res)
+        raise DivergenceError(f"{scenario.name} with {loop.solver.label} diverged at {error}",
+                              res)
     return res
-
-
-@dataclass(frozen=True)
-class IllPosed:
-    """What the loop records for a sample whose allocation problem could not be formed."""
-
-    message: str
-    status: str = "ill-posed"
-    found: bool = False
-    usable: bool = False
-    iterations: int = 0
-    objective: float = float("nan")
-
-
-def _references(loop: ClosedLoop, load: np.ndarray, rot: np.ndarray, cmd,
-                forces: np.ndarray) -> tuple[FilteredCommand, np.ndarray]:
-    """The command generator C: filtered quad references and the raw (16) points."""
-    lengths = loop.rest_length + loop.compliance * np.sqrt(np.einsum("ij,ij->i", forces, forces))
-    gen = loop.generator
-    if isinstance(gen, LoadFrameCommandGenerator):
-        eta, eta_dot = load[3:6], load[9:12]
-        q = world_rate_map(eta)
-        omega = q @ eta_dot
-        alpha = q @ cmd.v_attitude + world_rate_map_dot(eta, eta_dot) @ eta_dot
-        # the heading frame turns at the world yaw rate omega_z (= psi' only when level)
-        return gen.update(load[0:3], load[6:9], rot, omega[2], omega, cmd.v_position,
-                          alpha[2], alpha, forces, lengths)
-    gen.lengths[:] = lengths
-    points = gen.references(load[0:3], rot, forces)  # (16)
-    return gen.filter.update(points), points
-
-
-def _initial_state(loop: ClosedLoop, solver: Allocator) -> tuple[np.ndarray, np.ndarray]:
-    """Start on the reference: the load at its pose and velocity, each quad-rotor at its
-    (16) point for the allocation of the first sample, moving with the load, tilted to give
-    the thrust it needs; filters and controllers reset there. Returns ``(x, forces)``."""
-    s = loop.scenario
-    n = s.n
-    ref = loop.trajectory(0.0)
-    cmd = loop.load_controller.wrench(ref.position, ref.attitude, ref.velocity, ref.rate, ref)
-    rot = rotation(ref.attitude)
-    _, _, active = failure_masks(s, 0.0)
-    problem = AllocationProblem(loop.tie_points, rot, cmd.force, cmd.torque,
-                                s.allocation.sphere_height, s.allocation.sphere_radius,
-                                s.rope_force_bound(), active, s.allocation.tie_break,
-                                s.allocation.priority)
-    result = solver.solve(problem)
-    if not result.usable:  # found, or degraded when the scenario asks for a priority
-        raise ScenarioError("scenario", s.name, "the first sample's wrench has no allocation "
-                            f"({result.status}: {result.message})")
-    forces = np.array(result.forces)
-    lengths = loop.rope.length_for_tension(np.linalg.norm(forces, axis=1))
-    omega = world_rate_map(ref.attitude) @ ref.rate
-    gen = loop.generator
-    if isinstance(gen, LoadFrameCommandGenerator):
-        gen.reset(ref.attitude[2], forces, lengths)
-        points = gen.points(ref.position, rot, ref.attitude[2], gen.filter.value)
-        velocities = ref.velocity + cross_rows(omega, points - ref.position)
-    else:
-        gen.lengths[:] = lengths
-        gen.reset(ref.position, rot, forces)
-        points = gen.references(ref.position, rot, forces)
-        velocities = ref.velocity + cross_rows(omega, points - ref.position)
-        # start the filter in its steady state on this ramp (it lags 2 zeta / w behind), and
-        # the quad-rotors on the filtered reference, so that nothing jumps at t = 0
-        points = points - gen.filter.spec.lag * velocities
-        gen.filter.reset(points, velocities)
-    q = loop.quad_model
-    accel = ref.acceleration + cross_rows(omega, cross_rows(omega, points - ref.position))
-    thrust_vec = q.mass * (accel + q.gravity * E3) + forces
-    attitudes, _ = thrust_attitude(thrust_vec, s.quad_control.yaw)
-    rates = np.zeros((n, 3))
-    loop.quad_controller.reset(points, attitudes, velocities, rates)
-    x = np.concatenate([ref.position, ref.attitude, ref.velocity, ref.rate,
-                        np.column_stack([points, attitudes, velocities, rates]).ravel()])
-    return x, forces
 
 
 def _violations(log: SimulationLog, scenario: Scenario) -> None:
@@ -348,35 +430,5 @@ def _violations(log: SimulationLog, scenario: Scenario) -> None:
     log.sphere[:] = v["sphere"]
 
 
-def _record(log: SimulationLog, k: int, t: float, x: np.ndarray, ref, cmd, forces, applied,
-            quad_ref, rope_point, loop: ClosedLoop, qcmd, result, active, alloc_time: float,
-            control_time: float) -> None:
-    n = log.n
-    log.t[k] = t
-    log.load[k] = x[:12]
-    log.load_ref[k, :3] = ref.position
-    log.load_ref[k, 3:] = ref.attitude
-    log.wrench[k, :3] = cmd.force
-    log.wrench[k, 3:] = cmd.torque
-    log.quads[k] = x[12:].reshape(n, 12)
-    log.quad_ref[k] = quad_ref
-    log.rope_point[k] = rope_point
-    log.allocated[k] = forces
-    log.applied[k] = applied
-    if active is not None:
-        log.active[k] = active
-    log.rotor[k] = np.sqrt(qcmd.rotor_speeds_sq)
-    log.saturated[k] = qcmd.saturated.sum(axis=1)
-    qc = loop.quad_controller
-    log.w_norm[k, :, 0] = qc.adaptive_position.weight_norms()[0]
-    log.w_norm[k, :, 1] = qc.adaptive_attitude.weight_norms()[0]
-    log.w_first[k, 0] = qc.adaptive_position._W[0]
-    log.w_first[k, 1] = qc.adaptive_attitude._W[0]
-    log.status[k] = str(result.status)
-    log.iterations[k] = result.iterations
-    log.objective[k] = result.objective
-    log.alloc_time[k] = alloc_time
-    log.control_time[k] = control_time
-
-
-__all__ = ["ClosedLoop", "failure_masks", "resolve_allocator", "simulate"]
+__all__ = ["ClosedLoop", "FailureSchedule", "LoopPlant", "Sample", "failure_masks",
+           "resolve_allocator", "simulate"]

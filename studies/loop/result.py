@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from ..files import write_csv, write_json, write_text
+from .timer import STAGES
 
 AXES = ("x", "y", "z")
 ANGLES = ("phi", "theta", "psi")
@@ -63,6 +64,48 @@ class SimulationLog:
         self.alloc_time = z(steps)
         self.control_time = z(steps)
         self.dynamics_time = z(steps)
+        self.stage_time = z((steps, 6))
+        """Wall seconds per sample of each stage of ``studies.timer.STAGES``."""
+
+    def record(self, sample: Any) -> None:
+        """Store one sample of the loop (a ``studies.simulate.Sample``) in row ``sample.k``
+        and count it."""
+        k = sample.k
+        x, ref, cmd, result, qcmd = sample.x, sample.reference, sample.wrench, \
+            sample.allocation, sample.quad
+        self.t[k] = sample.t
+        self.load[k] = x[:12]
+        self.load_ref[k, :3] = ref.position
+        self.load_ref[k, 3:] = ref.attitude
+        self.wrench[k, :3] = cmd.force
+        self.wrench[k, 3:] = cmd.torque
+        self.quads[k] = x[12:].reshape(self.n, 12)
+        self.quad_ref[k] = sample.references.value
+        self.rope_point[k] = sample.points
+        self.allocated[k] = sample.forces
+        self.applied[k] = sample.applied
+        if sample.active is not None:
+            self.active[k] = sample.active
+        self.rotor[k] = np.sqrt(qcmd.rotor_speeds_sq)
+        self.saturated[k] = qcmd.saturated.sum(axis=1)
+        w_xi, w_eta, first_xi, first_eta = sample.weights
+        self.w_norm[k, :, 0] = w_xi
+        self.w_norm[k, :, 1] = w_eta
+        self.w_first[k, 0] = first_xi
+        self.w_first[k, 1] = first_eta
+        self.status[k] = str(result.status)
+        self.iterations[k] = result.iterations
+        self.objective[k] = result.objective
+        self.count = k + 1
+
+    def set_times(self, timer: Any) -> None:
+        """Take the per-sample stage times of a ``StageTimer``: ``stage_time`` ``(steps, 6)``
+        and the ``alloc_time``, ``control_time`` (wrench + command + quads) and
+        ``dynamics_time`` (plant) columns."""
+        self.stage_time = timer.times[:self.steps].copy()
+        self.alloc_time[:] = timer.total("allocate")
+        self.control_time[:] = timer.total("wrench", "command", "quads")
+        self.dynamics_time[:] = timer.total("plant")
 
     def trim(self) -> None:
         """Drop the rows never reached (after a divergence)."""
@@ -248,6 +291,8 @@ def summarize(log: SimulationLog, duration: float, wall_time: float, ideal: bool
         "time_allocation": float(log.alloc_time[:k].sum()),
         "time_control": float(log.control_time[:k].sum()),
         "time_dynamics": float(log.dynamics_time[:k].sum()),
+        **{f"time_{name}": float(log.stage_time[:k, j].sum())
+           for j, name in enumerate(STAGES)},
         "wall_time": float(wall_time),
         "realtime_factor": float(duration / wall_time) if wall_time > 0 else float("inf"),
         "n_agents": int(tie_count),
