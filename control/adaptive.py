@@ -29,6 +29,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.linalg import solve_continuous_lyapunov
 
 from dynamics.errors import ModelError
@@ -160,8 +161,6 @@ class AdaptiveElement:
         self._leak_v = params.gamma_v * params.kappa * self.dt
         self._rate_w = params.gamma_w * self.dt
         self._rate_v = params.gamma_v * self.dt
-        if self._leak_v == self._leak_w:
-            self._leak_v = self._leak_w  # the same object: _learn_step reuses the decay
         # storage: weights, and the forward pass's q_bar, V^T q_bar, sigma_bar (an
         # AdaptiveBank re-points these at rows of its stacked arrays)
         self._V = np.zeros((n, n1 + 1, n2))
@@ -241,17 +240,19 @@ class AdaptiveElement:
 
     def _forward(self, q: np.ndarray) -> np.ndarray:
         """v_a ``(n, 3)``; leaves q_bar, z = V^T q_bar and sigma_bar in the buffers."""
-        q_bar, z, s_bar = self._q_bar, self._z, self._s_bar
-        np.multiply(q, self._inv_scale, out=q_bar[:, 1:])
-        np.matmul(q_bar[:, None, :], self._V, out=z)  # V^T q_bar (n, 1, n2)
-        np.divide(1.0, 1.0 + np.exp(z[:, 0, :] * -self._alpha), out=s_bar[:, 1:])
-        return np.matmul(s_bar[:, None, :], self._W)[:, 0, :]  # W^T sigma_bar (n, 3)
+        out = np.empty((self.n_agents, 3))
+        _forward_kernel(q, self._inv_scale, self._V, self._W, self._alpha, self._q_bar,
+                        self._z, self._s_bar, out)
+        return out
 
     def _learn(self, e: np.ndarray) -> None:
         """One Euler step of (38) in place, from the buffers the last ``_forward`` left."""
-        _learn_step(self._W, self._V, self._q_bar, self._z[:, 0, :], self._s_bar, e,
-                    e @ self.PB, self._alpha, self._leak_w, self._leak_v, self._rate_w,
-                    self._rate_v)
+        n = self.n_agents
+        _learn_kernel(self._W, self._V, self._q_bar, self._z, self._s_bar, e,
+                      np.ascontiguousarray(np.broadcast_to(self.PB, (n, 6, 3))),
+                      np.full(n, self._alpha), np.full(n, self._leak_w),
+                      np.full(n, self._leak_v), np.full(n, self._rate_w),
+                      np.full(n, self._rate_v))
 
     # -- checks ---------------------------------------------------------------------------
     def _inputs(self, q: object) -> np.ndarray:
@@ -267,28 +268,68 @@ class AdaptiveElement:
         return arr
 
 
-def _learn_step(W: np.ndarray, V: np.ndarray, q_bar: np.ndarray, z: np.ndarray,
-                s_bar: np.ndarray, e: np.ndarray, r: np.ndarray, alpha, leak_w, leak_v,
-                rate_w, rate_v) -> None:
-    """(38) for rows of agents, in place. ``W`` (N, n2+1, 3), ``V`` (N, n1+1, n2), ``q_bar``
-    (N, n1+1), ``z`` (N, n2), ``s_bar`` = sigma_bar (N, n2+1) (overwritten), ``e`` (N, 6),
-    ``r`` = (e^T P B)^T (N, 3); the scalars are floats or ``(N, 1)`` columns.
+@njit(cache=True)
+def _forward_kernel(q, inv_scale, V, W, alpha, q_bar, z, s_bar, out):
+    """(37), (58) for rows of agents: ``q_bar = (1, q / scale)``, ``z = V^T q_bar``,
+    ``sigma_bar = (1, sigma(z))``, ``out = W^T sigma_bar`` ``(N, 3)``. ``q`` (N, n1), ``V``
+    (N, n1+1, n2), ``W`` (N, n2+1, 3); ``q_bar`` (N, n1+1), ``z`` (N, 1, n2) and ``s_bar``
+    (N, n2+1) are written (their first entries stay 1)."""
+    rows, n1 = q.shape
+    n2 = V.shape[2]
+    for a in range(rows):
+        for j in range(n1):
+            q_bar[a, j + 1] = q[a, j] * inv_scale[j]
+        for h in range(n2):
+            acc = 0.0
+            for j in range(n1 + 1):
+                acc += q_bar[a, j] * V[a, j, h]
+            z[a, 0, h] = acc
+            s_bar[a, h + 1] = 1.0 / (1.0 + math.exp(acc * -alpha))
+        for c in range(3):
+            acc = 0.0
+            for h in range(n2 + 1):
+                acc += s_bar[a, h] * W[a, h, c]
+            out[a, c] = acc
 
-    Exponential Euler for the e-modification leak, explicit Euler for the rest."""
-    e_norm = np.sqrt((e * e).sum(axis=1, keepdims=True))  # |e| (N, 1)
-    sigma = s_bar[:, 1:]
-    d_sigma = sigma * (1.0 - sigma)  # sigma_bar' below its zero first row (N, n2)
-    if not (isinstance(alpha, float) and alpha == 1.0):
-        d_sigma *= alpha
-    # r^T W^T sigma_bar' (N, n2), with the weights before this step (simultaneous Euler)
-    h = d_sigma * (W[:, 1:, :] @ r[:, :, None])[:, :, 0]
-    # s_bar becomes sigma_bar - sigma_bar' V^T q_bar: first entry 1, then sigma - sigma' z
-    sigma -= d_sigma * z
-    decay_w = np.exp(e_norm * -leak_w)[:, :, None]
-    W *= decay_w
-    W -= s_bar[:, :, None] * (r * rate_w)[:, None, :]
-    V *= decay_w if leak_v is leak_w else np.exp(e_norm * -leak_v)[:, :, None]
-    V -= q_bar[:, :, None] * (h * rate_v)[:, None, :]
+
+@njit(cache=True)
+def _learn_kernel(W, V, q_bar, z, s_bar, e, pb, alpha, leak_w, leak_v, rate_w, rate_v):
+    """(38) for rows of agents, in place. ``W`` (N, n2+1, 3), ``V`` (N, n1+1, n2), ``q_bar``
+    (N, n1+1), ``z`` (N, 1, n2), ``s_bar`` = sigma_bar (N, n2+1) (overwritten), ``e`` (N, 6),
+    ``pb`` = P B (N, 6, 3) (so r = (e^T P B)^T, (40), (61)); the rates ``(N,)``.
+
+    Exponential Euler for the e-modification leak, explicit Euler for the rest; r^T W^T
+    sigma_bar' with the weights before this step (simultaneous Euler)."""
+    rows = W.shape[0]
+    n_in, n2 = V.shape[1], V.shape[2]
+    for a in range(rows):
+        r0 = r1 = r2 = 0.0
+        e_sq = 0.0
+        for k in range(6):
+            ek = e[a, k]
+            e_sq += ek * ek
+            r0 += ek * pb[a, k, 0]
+            r1 += ek * pb[a, k, 1]
+            r2 += ek * pb[a, k, 2]
+        e_norm = math.sqrt(e_sq)  # |e|
+        decay_w = math.exp(e_norm * -leak_w[a])
+        decay_v = math.exp(e_norm * -leak_v[a])
+        step_v = rate_v[a]
+        for h in range(n2):
+            sigma = s_bar[a, h + 1]
+            d_sigma = sigma * (1.0 - sigma) * alpha[a]  # sigma_bar' below its zero first row
+            g = d_sigma * (W[a, h + 1, 0] * r0 + W[a, h + 1, 1] * r1 + W[a, h + 1, 2] * r2)
+            # s_bar becomes sigma_bar - sigma_bar' V^T q_bar: first entry 1, then sigma - sigma' z
+            s_bar[a, h + 1] = sigma - d_sigma * z[a, 0, h]
+            gv = g * step_v
+            for j in range(n_in):
+                V[a, j, h] = V[a, j, h] * decay_v - q_bar[a, j] * gv
+        sw0, sw1, sw2 = r0 * rate_w[a], r1 * rate_w[a], r2 * rate_w[a]
+        for h in range(n2 + 1):
+            s = s_bar[a, h]
+            W[a, h, 0] = W[a, h, 0] * decay_w - s * sw0
+            W[a, h, 1] = W[a, h, 1] * decay_w - s * sw1
+            W[a, h, 2] = W[a, h, 2] * decay_w - s * sw2
 
 
 class AdaptiveBank:
@@ -327,25 +368,20 @@ class AdaptiveBank:
         self._q_bar, self._z, self._s_bar = stacked["_q_bar"], stacked["_z"], stacked["_s_bar"]
 
         def column(attr: str) -> np.ndarray:
-            return np.concatenate([np.full((c, 1), getattr(el, attr))
+            return np.concatenate([np.full(c, float(getattr(el, attr)))
                                    for el, c in zip(elements, rows, strict=True)])
 
-        self._pb = np.concatenate([np.broadcast_to(el.PB, (c, 6, 3))
-                                   for el, c in zip(elements, rows, strict=True)])
+        self._pb = np.ascontiguousarray(np.concatenate([
+            np.broadcast_to(el.PB, (c, 6, 3)) for el, c in zip(elements, rows, strict=True)]))
         self._alpha = column("_alpha")
-        if np.all(self._alpha == 1.0):
-            self._alpha = 1.0
-        self._leak_w, self._rate_w, self._rate_v = (column("_leak_w"), column("_rate_w"),
-                                                    column("_rate_v"))
-        leak_v = column("_leak_v")
-        self._leak_v = self._leak_w if np.array_equal(leak_v, self._leak_w) else leak_v
+        self._leak_w, self._leak_v = column("_leak_w"), column("_leak_v")
+        self._rate_w, self._rate_v = column("_rate_w"), column("_rate_v")
 
     def learn(self, errors: np.ndarray) -> None:
         """One Euler step of (38) for every agent of every element, from the buffers their
         last ``_forward`` left; ``errors`` ``(N, 6)`` stacked in element order."""
-        r = np.matmul(errors[:, None, :], self._pb)[:, 0, :]
-        _learn_step(self._W, self._V, self._q_bar, self._z[:, 0, :], self._s_bar, errors, r,
-                    self._alpha, self._leak_w, self._leak_v, self._rate_w, self._rate_v)
+        _learn_kernel(self._W, self._V, self._q_bar, self._z, self._s_bar, errors, self._pb,
+                      self._alpha, self._leak_w, self._leak_v, self._rate_w, self._rate_v)
 
 
 def _gain(field: str, value: object) -> np.ndarray:

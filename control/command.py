@@ -17,9 +17,11 @@ continuous filter's MEAN acceleration over the coming sample (see ``CommandFilte
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.linalg import expm
 
 from dynamics.errors import ModelError
@@ -120,12 +122,16 @@ class CommandFilter:
         if u.shape != self.shape:
             u = self._state("filter.command", command)
         x, xd = self._value, self._rate
-        rate = self._a10 * x + self._a11 * xd + self._b1 * u
-        if not np.isfinite(rate).all():
+        value, rate, acceleration = np.empty(self.shape), np.empty(self.shape), \
+            np.empty(self.shape)
+        if not _filter_step(x.reshape(-1), xd.reshape(-1), np.ascontiguousarray(u).reshape(-1),
+                            self._a00, self._a01, self._a10, self._a11, self._b0, self._b1,
+                            self._inv_dt, value.reshape(-1), rate.reshape(-1),
+                            acceleration.reshape(-1)):
             raise ModelError("filter.command", command, "contains NaN or infinity")
-        self._value = self._a00 * x + self._a01 * xd + self._b0 * u
+        self._value = value
         self._rate = rate
-        return FilteredCommand(x, xd, (rate - xd) * self._inv_dt)
+        return FilteredCommand(x, xd, acceleration)
 
     def _state(self, field: str, value: object) -> np.ndarray:
         arr = np.asarray(value, dtype=float)
@@ -136,6 +142,21 @@ class CommandFilter:
         if not np.isfinite(arr).all():
             raise ModelError(field, value, "contains NaN or infinity")
         return arr
+
+
+@njit(cache=True)
+def _filter_step(x, xd, u, a00, a01, a10, a11, b0, b1, inv_dt, value, rate, acceleration):
+    """One exact step of the command filter, element by element: ``[x, x']_{k+1} = A_d [x,
+    x']_k + B_d u_k`` into ``value``, ``rate``; the mean acceleration ``(x'_{k+1} - x'_k) /
+    dt`` into ``acceleration``. Returns False when the new rate is not finite."""
+    ok = True
+    for j in range(x.shape[0]):
+        r = a10 * x[j] + a11 * xd[j] + b1 * u[j]
+        ok = ok and math.isfinite(r)
+        value[j] = a00 * x[j] + a01 * xd[j] + b0 * u[j]
+        rate[j] = r
+        acceleration[j] = (r - xd[j]) * inv_dt
+    return ok
 
 
 def rope_directions(forces: np.ndarray, fallback_directions: np.ndarray | None = None,

@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from dynamics.errors import GimbalLockError, ModelError
 from dynamics.rigid_body import RigidBody
@@ -106,7 +107,7 @@ class LoadController:
         self.model = model
         self.gains = gains
         self._mass, self._gravity = float(model.mass), float(model.gravity)
-        self._inertia = tuple(tuple(row) for row in model.inertia.tolist())
+        self._inertia = np.array(model.inertia, dtype=float)
         self._kp_p, self._kd_p = gains.kp_position, gains.kd_position
         self._kp_a, self._kd_a = gains.kp_attitude, gains.kd_attitude
 
@@ -123,52 +124,71 @@ class LoadController:
         if not isinstance(reference, LoadReference):
             raise ModelError("load_controller.reference", reference, "must be a LoadReference")
         xi, eta, xi_dot, eta_dot = _states(position, attitude, velocity, rates)
-        # (6), (9): translation
-        e_xi = reference.position - xi
-        v_xi = reference.acceleration + self._kd_p * (reference.velocity - xi_dot) \
-            + self._kp_p * e_xi
-        force = self._mass * v_xi
-        force[2] += self._mass * self._gravity
+        out = np.empty((7, 3))  # f, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta
+        if not _wrench(reference.position, reference.velocity, reference.acceleration,
+                       reference.attitude, reference.rate, reference.rate_dot, xi, eta, xi_dot,
+                       eta_dot, self._kp_p, self._kd_p, self._kp_a, self._kd_a, self._mass,
+                       self._gravity, self._inertia, out):
+            raise GimbalLockError("load_controller.attitude", eta,
+                                  "pitch at +-pi/2: the Euler-angle model is singular there")
+        force, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta = out
         if external_force is not None:
             force -= finite_array("load_controller.external_force", external_force, (3,))
-        # (6), (9): rotation, angle error wrapped so a 2 pi offset in yaw is no error
-        e_eta = np.remainder(reference.attitude - eta + math.pi, _TWO_PI) - math.pi
-        v_eta = reference.rate_dot + self._kd_a * (reference.rate - eta_dot) + self._kp_a * e_eta
-        tau_b, tau_eta, tau_w = self._torques(eta.tolist(), eta_dot.tolist(), v_eta.tolist())
         return LoadCommand(force, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta)
 
-    def _torques(self, eta: list[float], eta_dot: list[float],
-                 v: list[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(tau_b, tau_eta, tau_w) for pseudo-control ``v`` (scalar arithmetic: 3-vectors)."""
-        phi, theta, psi = eta
-        fd, td, pd = eta_dot
-        cf, sf = math.cos(phi), math.sin(phi)
-        ct, st = math.cos(theta), math.sin(theta)
-        cp, sp = math.cos(psi), math.sin(psi)
-        if abs(ct) < GIMBAL_TOLERANCE:
-            raise GimbalLockError("load_controller.attitude", np.array(eta),
-                                  "pitch at +-pi/2: the Euler-angle model is singular there")
-        # omega_b = W eta_dot; alpha_b = W v + W_dot eta_dot (NOTES 1, W = R^T Q)
-        w0, w1, w2 = fd - st * pd, cf * td + ct * sf * pd, -sf * td + ct * cf * pd
-        a0 = v[0] - st * v[2] - ct * td * pd
-        a1 = cf * v[1] + ct * sf * v[2] - sf * fd * td + (ct * cf * fd - st * sf * td) * pd
-        a2 = -sf * v[1] + ct * cf * v[2] - cf * fd * td - (st * cf * td + ct * sf * fd) * pd
-        (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = self._inertia
-        h0, h1, h2 = (j00 * w0 + j01 * w1 + j02 * w2, j10 * w0 + j11 * w1 + j12 * w2,
-                      j20 * w0 + j21 * w1 + j22 * w2)
-        # tau_b = J alpha_b + omega x J omega (Newton-Euler; W^T of it is (5) with NOTES 2)
-        t0 = j00 * a0 + j01 * a1 + j02 * a2 + w1 * h2 - w2 * h1
-        t1 = j10 * a0 + j11 * a1 + j12 * a2 + w2 * h0 - w0 * h2
-        t2 = j20 * a0 + j21 * a1 + j22 * a2 + w0 * h1 - w1 * h0
-        # tau_eta = W^T tau_b
-        tau_eta = np.array([t0, cf * t1 - sf * t2, -st * t0 + ct * sf * t1 + ct * cf * t2])
-        # tau_w = R tau_b (= Q^-T tau_eta), R = Rz Ry Rx
-        tau_w = np.array([
-            cp * ct * t0 + (cp * st * sf - sp * cf) * t1 + (cp * st * cf + sp * sf) * t2,
-            sp * ct * t0 + (sp * st * sf + cp * cf) * t1 + (sp * st * cf - cp * sf) * t2,
-            -st * t0 + ct * sf * t1 + ct * cf * t2,
-        ])
-        return np.array([t0, t1, t2]), tau_eta, tau_w
+
+@njit(cache=True)
+def _wrench(ref_x, ref_v, ref_a, ref_eta, ref_rate, ref_rate_dot, xi, eta, xi_dot, eta_dot,
+            kp_p, kd_p, kp_a, kd_a, mass, gravity, inertia, out):
+    """(6)-(9) into the rows of ``out`` ``(7, 3)``: ``f``, ``tau_w``, ``tau_eta``, ``v_xi``,
+    ``v_eta``, ``e_xi``, ``e_eta``. Returns False at |cos theta| < GIMBAL_TOLERANCE.
+
+    Computed without inverting a rate map: with ``omega = W eta_dot`` (body rate),
+    ``tau_b = J (W v_eta + W_dot eta_dot) + omega x (J omega)``, ``tau_eta = W^T tau_b`` and
+    ``tau_w = R tau_b`` (NOTES 1-2)."""
+    for c in range(3):
+        # (6), (9): translation
+        e = ref_x[c] - xi[c]
+        v = ref_a[c] + kd_p[c] * (ref_v[c] - xi_dot[c]) + kp_p[c] * e
+        out[5, c] = e
+        out[3, c] = v
+        out[0, c] = mass * v
+        # (6), (9): rotation, angle error wrapped so a 2 pi offset in yaw is no error
+        e = np.remainder(ref_eta[c] - eta[c] + math.pi, _TWO_PI) - math.pi
+        out[6, c] = e
+        out[4, c] = ref_rate_dot[c] + kd_a[c] * (ref_rate[c] - eta_dot[c]) + kp_a[c] * e
+    out[0, 2] += mass * gravity
+    phi, theta, psi = eta[0], eta[1], eta[2]
+    fd, td, pd = eta_dot[0], eta_dot[1], eta_dot[2]
+    v0, v1, v2 = out[4, 0], out[4, 1], out[4, 2]
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    if abs(ct) < GIMBAL_TOLERANCE:
+        return False
+    # omega_b = W eta_dot; alpha_b = W v + W_dot eta_dot (NOTES 1, W = R^T Q)
+    w0, w1, w2 = fd - st * pd, cf * td + ct * sf * pd, -sf * td + ct * cf * pd
+    a0 = v0 - st * v2 - ct * td * pd
+    a1 = cf * v1 + ct * sf * v2 - sf * fd * td + (ct * cf * fd - st * sf * td) * pd
+    a2 = -sf * v1 + ct * cf * v2 - cf * fd * td - (st * cf * td + ct * sf * fd) * pd
+    j00, j01, j02 = inertia[0, 0], inertia[0, 1], inertia[0, 2]
+    j10, j11, j12 = inertia[1, 0], inertia[1, 1], inertia[1, 2]
+    j20, j21, j22 = inertia[2, 0], inertia[2, 1], inertia[2, 2]
+    h0, h1, h2 = (j00 * w0 + j01 * w1 + j02 * w2, j10 * w0 + j11 * w1 + j12 * w2,
+                  j20 * w0 + j21 * w1 + j22 * w2)
+    # tau_b = J alpha_b + omega x J omega (Newton-Euler; W^T of it is (5) with NOTES 2)
+    t0 = j00 * a0 + j01 * a1 + j02 * a2 + w1 * h2 - w2 * h1
+    t1 = j10 * a0 + j11 * a1 + j12 * a2 + w2 * h0 - w0 * h2
+    t2 = j20 * a0 + j21 * a1 + j22 * a2 + w0 * h1 - w1 * h0
+    # tau_eta = W^T tau_b
+    out[2, 0] = t0
+    out[2, 1] = cf * t1 - sf * t2
+    out[2, 2] = -st * t0 + ct * sf * t1 + ct * cf * t2
+    # tau_w = R tau_b (= Q^-T tau_eta), R = Rz Ry Rx
+    out[1, 0] = cp * ct * t0 + (cp * st * sf - sp * cf) * t1 + (cp * st * cf + sp * sf) * t2
+    out[1, 1] = sp * ct * t0 + (sp * st * sf + cp * cf) * t1 + (sp * st * cf - cp * sf) * t2
+    out[1, 2] = -st * t0 + ct * sf * t1 + ct * cf * t2
+    return True
 
 
 def _states(*arrays: object) -> tuple[np.ndarray, ...]:

@@ -44,6 +44,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from dynamics.errors import GimbalLockError, ModelError
 from dynamics.quadrotor import Quadrotor
@@ -232,13 +233,11 @@ class QuadController:
             adaptive_params[1], gains.kp_attitude, gains.kd_attitude, self.n, self.dt,
             self.N_INPUTS)
         self._mass, self._weight = float(model.mass), float(model.mass * model.gravity)
-        self._inertia_t = model.inertia.T.copy()
         self._min_lift = envelope.min_lift_fraction * self._weight
         self._tan_tilt = math.tan(envelope.max_tilt)
-        self._angles = np.empty((self.n, 3))
-        self._W = np.zeros((self.n, 3, 3))
-        self._W[:, 0, 0] = 1.0
-        self._rhs = np.empty((self.n, 3, 2))
+        self._trig = np.empty((2, self.n, 3))
+        self._kp_xi, self._kd_xi = gains.kp_position.copy(), gains.kd_position.copy()
+        self._kp_eta, self._kd_eta = gains.kp_attitude.copy(), gains.kd_attitude.copy()
         self._errors = np.empty((2 * self.n, 6))  # rows: translation, then rotation
         self._e_xi, self._e_eta = self._errors[:self.n], self._errors[self.n:]
         enabled = [el for el in (self.adaptive_position, self.adaptive_attitude)
@@ -247,17 +246,10 @@ class QuadController:
             enabled[0].params.hidden == enabled[1].params.hidden else None
         self._zero3 = np.zeros((self.n, 3))
         self._zero3.setflags(write=False)
-        # [k_p; k_d] stacked so that [e, e_dot] @ K = k_p e + k_d e_dot, (6, 3) per channel
-        self._pd_xi = np.vstack([np.diag(gains.kp_position), np.diag(gains.kd_position)])
-        self._pd_eta = np.vstack([np.diag(gains.kp_attitude), np.diag(gains.kd_attitude)])
         # the mixer (22) as a matrix, read off the model's own mixer: w^2 = [u, tau] @ M^T
         self._mix_t = model.mixer(np.eye(4)[:, 0], np.eye(4)[:, 1:])
-        self._mix_in = np.empty((self.n, 4))
         self._max_speed_sq = float(model.max_rotor_speed) ** 2
         self._thrust_share = float(self._mix_t[0, 0])  # w_j^2 per newton of thrust, 1/(4 B)
-        self._ones = np.ones((self.n, 3))
-        self._ones.setflags(write=False)
-        self._ones4 = np.ones(4)
         self._q_xi = np.empty((self.n, self.N_INPUTS))
         self._q_eta = np.empty((self.n, self.N_INPUTS))
         self._ready = False
@@ -291,48 +283,34 @@ class QuadController:
             raise ModelError("quad_controller.reset", None, "call reset(...) before update")
         xi, eta, xi_dot, eta_dot, ref_x, ref_v, ref_a, force, yaw = self._inputs(
             position, attitude, velocity, rates, reference, rope_forces, yaw)
-        angles = self._angles  # (phi, theta, psi_r): one cos and one sin call for all
-        angles[:, :2] = eta[:, :2]
-        angles[:, 2] = yaw
-        cos, sin = np.cos(angles), np.sin(angles)
-        if np.abs(cos[:, 1]).min() < GIMBAL_TOLERANCE:
+        n = self.n
+        trig = self._trig  # cos, sin of (phi, theta, psi_r)
+        if not _trigonometry(eta, yaw, trig):
             raise GimbalLockError("quad_controller.attitude", eta,
                                   "pitch at +-pi/2: the Euler-angle model is singular there")
         # -- translation (23)-(28), NOTES 4 ----------------------------------------------
         e_xi, q_xi = self._e_xi, self._q_xi
-        np.subtract(ref_x, xi, out=e_xi[:, :3])
-        np.subtract(ref_v, xi_dot, out=e_xi[:, 3:])
-        v_hat = ref_a + e_xi @ self._pd_xi  # xi_r_ddot + k_p e + k_d e_dot
-        q_xi[:, :3] = v_hat
-        q_xi[:, 3:] = xi_dot
+        v_hat = np.empty((n, 3))
+        _pd_errors(ref_x, xi, ref_v, xi_dot, ref_a, self._kp_xi, self._kd_xi, False, e_xi,
+                   q_xi, v_hat)
         va_xi = self._adaptive_output(self.adaptive_position, q_xi)
         v_xi = v_hat - va_xi
         thrust_vec = self._mass * v_xi + force
         thrust_vec[:, 2] += self._weight
         clamped = self._clamp(thrust_vec)
         # -- attitude command (NOTES 4 replacing (29)), (30)-(31) via the filter -----------
-        cy, sy = cos[:, 2], sin[:, 2]
-        px = cy * thrust_vec[:, 0] + sy * thrust_vec[:, 1]
-        py = sy * thrust_vec[:, 0] - cy * thrust_vec[:, 1]  # minus the P_y of NOTES 4
-        pz = thrust_vec[:, 2]
-        hyp = np.hypot(px, pz)
-        thrust = np.hypot(hyp, py)
-        command = np.empty((self.n, 3))
-        command[:, 0] = np.arctan2(py, hyp)  # |phi_o|, |theta_o| < pi/2 by construction
-        command[:, 1] = np.arctan2(px, pz)
-        held = self.attitude_filter._value[:, 2]  # the yaw, unwrapped next to the filter's
-        command[:, 2] = np.remainder(yaw - held + math.pi, _TWO_PI) + (held - math.pi)
+        command, thrust = np.empty((n, 3)), np.empty(n)
+        _attitude_command(thrust_vec, yaw, trig, self.attitude_filter._value, command, thrust)
         eta_r = self.attitude_filter.update(command)
         # -- attitude loop (31)-(32), NOTES 1-2 -------------------------------------------
         e_eta, q_eta = self._e_eta, self._q_eta
-        e_eta[:, :3] = np.remainder(eta_r.value - eta + math.pi, _TWO_PI) - math.pi
-        np.subtract(eta_r.rate, eta_dot, out=e_eta[:, 3:])
-        v_hat_eta = eta_r.acceleration + e_eta @ self._pd_eta
-        q_eta[:, :3] = v_hat_eta
-        q_eta[:, 3:] = eta_dot
+        v_hat_eta = np.empty((n, 3))
+        _pd_errors(eta_r.value, eta, eta_r.rate, eta_dot, eta_r.acceleration, self._kp_eta,
+                   self._kd_eta, True, e_eta, q_eta, v_hat_eta)
         va_eta = self._adaptive_output(self.adaptive_attitude, q_eta)
         v_eta = v_hat_eta - va_eta
-        torque = self._body_torque(cos, sin, eta_dot, v_eta)
+        torque = np.empty((n, 3))
+        _body_torque(trig, eta_dot, v_eta, self.model.inertia, torque)
         # -- adaptation (38): one Euler step of both channels' weights ---------------------
         if self._bank is not None:
             self._bank.learn(self._errors)
@@ -342,14 +320,10 @@ class QuadController:
                 if element.params.enabled:
                     element._learn(errors)
         # -- mixer (22) and saturation ------------------------------------------------------
-        mix_in = self._mix_in
-        mix_in[:, 0] = thrust
-        mix_in[:, 1:] = torque
-        demanded = mix_in @ self._mix_t
-        saturated = (demanded < 0.0) | (demanded > self._max_speed_sq)
-        speeds_sq, torque_scale = demanded, self._ones
-        if saturated.any():
-            speeds_sq, torque_scale = self._desaturate(thrust, torque)
+        speeds_sq, saturated = np.empty((n, 4)), np.empty((n, 4), dtype=np.bool_)
+        torque_scale = np.empty((n, 3))
+        _mix(thrust, torque, self._mix_t, self._max_speed_sq, self._thrust_share, speeds_sq,
+             saturated, torque_scale)
         return QuadCommand(
             rotor_speeds_sq=speeds_sq,
             saturated=saturated,
@@ -370,33 +344,6 @@ class QuadController:
     def _adaptive_output(self, element: AdaptiveElement, q: np.ndarray) -> np.ndarray:
         return element._forward(q) if element.params.enabled else self._zero3
 
-    def _desaturate(self, thrust: np.ndarray, torque: np.ndarray) -> tuple[np.ndarray,
-                                                                           np.ndarray]:
-        """Squared rotor speeds inside ``[0, w_max^2]`` when the demand ``(n, 4)`` leaves it.
-
-        Priorities: thrust, then roll and pitch, then yaw. The thrust share ``u / (4 B_o)``
-        per rotor is clipped into the interval; the roll-pitch share is scaled by the
-        largest ``s_rp`` in [0, 1] that keeps every rotor inside, then the yaw share by the
-        largest ``s_psi`` in [0, 1] within what is left. Each torque keeps its direction, so
-        the attitude loop slows down instead of the quad-rotor losing its lift or its
-        tilt (yaw authority, ``D_o / B_o`` times the thrust, is the smallest: a yaw demand
-        must not take roll and pitch with it). Returns ``(speeds_sq (n, 4), scale (n, 3)) =
-        (s_rp, s_rp, s_psi)``.
-        """
-        top = self._max_speed_sq
-        speeds = np.clip(thrust * self._thrust_share, 0.0, top)[:, None] * self._ones4
-        scale = np.empty((self.n, 3))
-        for share, cols in ((torque[:, :2] @ self._mix_t[1:3], slice(0, 2)),
-                            (torque[:, 2:] @ self._mix_t[3:], slice(2, 3))):
-            # room of each rotor along its share: up to the top if the share raises it,
-            # down to zero if it lowers it; a zero share gives inf (or 0/0 = NaN, skipped)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                room = np.where(share > 0.0, top - speeds, speeds) / np.abs(share)
-            fit = np.maximum(np.fmin(np.fmin.reduce(room, axis=1), 1.0), 0.0)  # NaN -> 1
-            speeds = np.clip(speeds + fit[:, None] * share, 0.0, top)  # rounding stays in
-            scale[:, cols] = fit[:, None]
-        return speeds, scale
-
     def _clamp(self, thrust_vec: np.ndarray) -> np.ndarray:
         """Apply the thrust envelope to Phi ``(n, 3)`` in place; which rows changed ``(n,)``."""
         vertical = thrust_vec[:, 2]
@@ -409,37 +356,6 @@ class QuadController:
             thrust_vec[:, :2] *= scale[:, None]
             self.envelope_count += clamped
         return clamped
-
-    def _body_torque(self, cos: np.ndarray, sin: np.ndarray, eta_dot: np.ndarray,
-                     v: np.ndarray) -> np.ndarray:
-        """(32) with NOTES 1-2: ``tau_b = W^-T (J_eta v + C) = J (W v + W_dot eta_dot) +
-        omega x J omega`` ``(n, 3)`` for Euler accelerations ``v`` ``(n, 3)``, with ``cos``,
-        ``sin`` of (phi, theta, .) ``(n, 3)``.
-
-        ``W`` (NOTES 1) is filled into a buffer and applied to ``[v, eta_dot]`` in one batched
-        product (giving ``W v`` and ``omega = W eta_dot``); ``W_dot eta_dot`` is written with
-        omega: ``(-c_theta m, phi_dot omega_2 - s_theta s_phi m, -phi_dot omega_1 - s_theta
-        c_phi m)``, ``m = theta_dot psi_dot``.
-        """
-        cf, sf, ct, st = cos[:, 0], sin[:, 0], cos[:, 1], sin[:, 1]
-        w, rhs = self._W, self._rhs
-        w[:, 0, 2] = -st
-        w[:, 1, 1] = cf
-        w[:, 1, 2] = ct * sf
-        w[:, 2, 1] = -sf
-        w[:, 2, 2] = ct * cf
-        rhs[:, :, 0] = v
-        rhs[:, :, 1] = eta_dot
-        prod = w @ rhs
-        alpha, omega = prod[:, :, 0], prod[:, :, 1]
-        fd = eta_dot[:, 0]
-        m = eta_dot[:, 1] * eta_dot[:, 2]
-        stm = st * m
-        alpha[:, 0] -= ct * m
-        alpha[:, 1] += fd * omega[:, 2] - sf * stm
-        alpha[:, 2] -= fd * omega[:, 1] + cf * stm
-        j_omega = omega @ self._inertia_t
-        return alpha @ self._inertia_t + _cross(omega, j_omega)
 
     def _inputs(self, position, attitude, velocity, rates, reference, rope_forces, yaw):
         if not isinstance(reference, FilteredCommand):
@@ -465,12 +381,145 @@ class QuadController:
 
 _INPUT_NAMES = ("position", "attitude", "velocity", "rates", "reference.value",
                 "reference.rate", "reference.acceleration", "rope_forces")
-_NEXT, _PREV = np.array([1, 2, 0]), np.array([2, 0, 1])  # cyclic index shifts
-_NEXT.setflags(write=False)
-_PREV.setflags(write=False)
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of ``(n, 3)`` arrays (``np.cross`` is slow on small arrays)."""
-    return a.take(_NEXT, axis=1) * b.take(_PREV, axis=1) \
-        - a.take(_PREV, axis=1) * b.take(_NEXT, axis=1)
+@njit(cache=True)
+def _trigonometry(eta, yaw, trig):
+    """``trig`` ``(2, n, 3)`` = cos, sin of ``(phi, theta, psi_r)`` per quad-rotor; False when
+    a pitch is within ``GIMBAL_TOLERANCE`` of +-pi/2 (the Euler-angle model is singular)."""
+    ok = True
+    for i in range(eta.shape[0]):
+        for j, angle in enumerate((eta[i, 0], eta[i, 1], yaw[i])):
+            trig[0, i, j] = math.cos(angle)
+            trig[1, i, j] = math.sin(angle)
+        ok = ok and abs(trig[0, i, 1]) >= GIMBAL_TOLERANCE
+    return ok
+
+
+@njit(cache=True)
+def _pd_errors(ref, value, ref_rate, rate, ref_acceleration, kp, kd, wrap, errors, inputs,
+               v_hat):
+    """Errors (24) ``e = (ref - value, ref_rate - rate)`` into ``errors`` ``(n, 6)`` (the angle
+    error wrapped into [-pi, pi) when ``wrap``), the pseudo-control before the adaptive term
+    ``v_hat = ref_acceleration + k_p e + k_d e_dot`` (26), (31) into ``v_hat`` ``(n, 3)``, and
+    the adaptive element's inputs ``(v_hat, rate)`` into ``inputs`` ``(n, 6)``."""
+    for i in range(ref.shape[0]):
+        for c in range(3):
+            e = ref[i, c] - value[i, c]
+            if wrap:
+                e = np.remainder(e + math.pi, _TWO_PI) - math.pi
+            e_dot = ref_rate[i, c] - rate[i, c]
+            errors[i, c] = e
+            errors[i, 3 + c] = e_dot
+            v = ref_acceleration[i, c] + (kp[c] * e + kd[c] * e_dot)
+            v_hat[i, c] = v
+            inputs[i, c] = v
+            inputs[i, 3 + c] = rate[i, c]
+
+
+@njit(cache=True)
+def _attitude_command(thrust_vec, yaw, trig, held, command, thrust):
+    """NOTES 4 (replacing the garbled (29)): ``R(phi_o, theta_o, psi_r) u e3 = Phi`` gives the
+    command ``(phi_o, theta_o, psi_r)`` into ``command`` ``(n, 3)`` (the yaw unwrapped next to
+    the filter's ``held`` value) and the thrust ``u = |Phi|`` into ``thrust`` ``(n,)``."""
+    for i in range(thrust_vec.shape[0]):
+        cy, sy = trig[0, i, 2], trig[1, i, 2]
+        tx, ty, tz = thrust_vec[i, 0], thrust_vec[i, 1], thrust_vec[i, 2]
+        px = cy * tx + sy * ty
+        py = sy * tx - cy * ty  # minus the P_y of NOTES 4
+        hyp = math.hypot(px, tz)
+        thrust[i] = math.hypot(hyp, py)
+        command[i, 0] = math.atan2(py, hyp)  # |phi_o|, |theta_o| < pi/2 by construction
+        command[i, 1] = math.atan2(px, tz)
+        h = held[i, 2]
+        command[i, 2] = np.remainder(yaw[i] - h + math.pi, _TWO_PI) + (h - math.pi)
+
+
+@njit(cache=True)
+def _body_torque(trig, eta_dot, v, inertia, torque):
+    """(32) with NOTES 1-2: ``tau_b = W^-T (J_eta v + C) = J (W v + W_dot eta_dot) + omega x J
+    omega`` into ``torque`` ``(n, 3)`` for Euler accelerations ``v`` ``(n, 3)``, with ``omega
+    = W eta_dot`` and ``W_dot eta_dot = (-c_theta m, phi_dot omega_2 - s_theta s_phi m,
+    -phi_dot omega_1 - s_theta c_phi m)``, ``m = theta_dot psi_dot``."""
+    for i in range(v.shape[0]):
+        cf, ct = trig[0, i, 0], trig[0, i, 1]
+        sf, st = trig[1, i, 0], trig[1, i, 1]
+        fd, td, pd = eta_dot[i, 0], eta_dot[i, 1], eta_dot[i, 2]
+        v0, v1, v2 = v[i, 0], v[i, 1], v[i, 2]
+        a0 = v0 - st * v2  # W v
+        a1 = cf * v1 + ct * sf * v2
+        a2 = -sf * v1 + ct * cf * v2
+        o0 = fd - st * pd  # omega = W eta_dot
+        o1 = cf * td + ct * sf * pd
+        o2 = -sf * td + ct * cf * pd
+        m = td * pd
+        stm = st * m
+        a0 -= ct * m
+        a1 += fd * o2 - sf * stm
+        a2 -= fd * o1 + cf * stm
+        j0 = inertia[0, 0] * o0 + inertia[0, 1] * o1 + inertia[0, 2] * o2
+        j1 = inertia[1, 0] * o0 + inertia[1, 1] * o1 + inertia[1, 2] * o2
+        j2 = inertia[2, 0] * o0 + inertia[2, 1] * o1 + inertia[2, 2] * o2
+        torque[i, 0] = inertia[0, 0] * a0 + inertia[0, 1] * a1 + inertia[0, 2] * a2 \
+            + (o1 * j2 - o2 * j1)
+        torque[i, 1] = inertia[1, 0] * a0 + inertia[1, 1] * a1 + inertia[1, 2] * a2 \
+            + (o2 * j0 - o0 * j2)
+        torque[i, 2] = inertia[2, 0] * a0 + inertia[2, 1] * a1 + inertia[2, 2] * a2 \
+            + (o0 * j1 - o1 * j0)
+
+
+@njit(cache=True)
+def _mix(thrust, torque, mix_t, top, thrust_share, speeds, saturated, scale):
+    """The mixer (22) ``w^2 = [u, tau] @ M^T`` into ``speeds`` ``(n, 4)``, with the rotors
+    outside ``[0, w_max^2]`` flagged in ``saturated`` ``(n, 4)``.
+
+    When any rotor leaves the interval, every quad-rotor's speeds are resolved with priorities
+    thrust > roll/pitch > yaw: the thrust share ``u / (4 B_o)`` per rotor clipped into the
+    interval, then the roll-pitch share scaled by the largest ``s_rp`` in [0, 1] that keeps
+    every rotor inside, then the yaw share by the largest ``s_psi`` within what is left. Each
+    torque keeps its direction, so the attitude loop slows down instead of the quad-rotor
+    losing its lift or its tilt (yaw authority ``D_o / B_o u`` is the smallest).
+    ``scale`` ``(n, 3)`` = ``(s_rp, s_rp, s_psi)`` (1 without saturation)."""
+    n = thrust.shape[0]
+    anything = False
+    for i in range(n):
+        for r in range(4):
+            w = (thrust[i] * mix_t[0, r] + torque[i, 0] * mix_t[1, r]
+                 + torque[i, 1] * mix_t[2, r] + torque[i, 2] * mix_t[3, r])
+            speeds[i, r] = w
+            out = w < 0.0 or w > top
+            saturated[i, r] = out
+            anything = anything or out
+        scale[i, 0] = scale[i, 1] = scale[i, 2] = 1.0
+    if not anything:
+        return
+    share = np.empty(4)
+    for i in range(n):
+        base = min(max(thrust[i] * thrust_share, 0.0), top)
+        for r in range(4):
+            speeds[i, r] = base
+        for phase in range(2):
+            for r in range(4):
+                if phase == 0:
+                    share[r] = torque[i, 0] * mix_t[1, r] + torque[i, 1] * mix_t[2, r]
+                else:
+                    share[r] = torque[i, 2] * mix_t[3, r]
+            # room of each rotor along its share: up to the top if the share raises it, down
+            # to zero if it lowers it; a zero share leaves it free
+            fit = 1.0
+            for r in range(4):
+                if share[r] > 0.0:
+                    room = (top - speeds[i, r]) / share[r]
+                elif share[r] < 0.0:
+                    room = speeds[i, r] / -share[r]
+                else:
+                    continue
+                if room < fit:
+                    fit = room
+            fit = max(fit, 0.0)
+            for r in range(4):  # rounding stays in
+                speeds[i, r] = min(max(speeds[i, r] + fit * share[r], 0.0), top)
+            if phase == 0:
+                scale[i, 0] = scale[i, 1] = fit
+            else:
+                scale[i, 2] = fit

@@ -17,26 +17,26 @@ The rotation is integrated in the algebraically equivalent Newton-Euler form
     omega = W eta_dot,  omega_dot = J^-1 (tau_body - omega x J omega),
     eta_ddot = W^-1 (omega_dot - W_dot eta_dot)
 
-(pre-multiplying by ``W^T`` gives back ``J_eta eta_ddot + C = W^T tau_body``). It is written
-out component by component over all ``n + 1`` bodies at once: ``derivative`` holds no Python
-loop over bodies. Inputs are held over a step (zero-order hold); ``step`` is classic RK4.
+(pre-multiplying by ``W^T`` gives back ``J_eta eta_ddot + C = W^T tau_body``). The equations
+are written once, in ``dynamics.system_kernel`` (compiled with numba); this class validates and
+holds the parameters. Inputs are held over a step (zero-order hold); ``step`` is classic RK4.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
+from . import system_kernel as kernel
 from .errors import ModelError
 from .quadrotor import Quadrotor
 from .rigid_body import RigidBody
-from .ropes import TINY_LENGTH, ElasticRope, IdealRope
-from .rotations import GIMBAL_TOLERANCE, check_gimbal, rotation, skew, world_rate_map
+from .ropes import ElasticRope, IdealRope
+from .rotations import check_gimbal, rotation, world_rate_map
 from .validation import boolean_mask, finite_array, finite_scalar, positive
-from .wind import NoWind, Wind
+from .wind import GaussianGust, NoWind, Wind
 
 __all__ = ["CoupledSystem", "PlantInput", "SystemState"]
 
@@ -143,21 +143,6 @@ class PlantInput:
         return int(self.rotor_speeds_sq.shape[0])
 
 
-class _Held(NamedTuple):
-    """One step's inputs, digested once (layout ``(3, n + 1)``: column 0 is the load)."""
-
-    thrust: np.ndarray  # (n + 1,) body-z thrust, 0 for the load
-    torque: np.ndarray  # (3, n + 1) body torques, column 0 zero (the ropes' is per stage)
-    base_force: np.ndarray  # (3, n + 1) gravity (+ ideal-rope forces) on every body
-    torque_gain: np.ndarray | None  # ideal ropes: (3, 9), load body torque = gain @ vec(R)
-    stiffness: np.ndarray | None  # elastic ropes: (n,) k, 0 where cut
-    damping: np.ndarray | None  # elastic ropes: (n,) c, 0 where cut
-
-
-_GIMBAL_BOUND = 1.0 / GIMBAL_TOLERANCE**2
-"""``sum_k 1 / cos(theta_k)^2`` below this proves every ``|cos theta_k| >= GIMBAL_TOLERANCE``."""
-
-
 class CoupledSystem:
     """Load + ``n`` quad-rotors + ropes + wind; ``derivative`` and an RK4 ``step``.
 
@@ -227,26 +212,23 @@ class CoupledSystem:
         weight = np.zeros((3, n + 1))
         weight[2] = -masses * load.gravity
         self._weight = _frozen(weight)  # (3, n + 1) gravity force on every body
-        diagonal = np.einsum("kii->ik", inertia)  # (3, n + 1)
-        self._diagonal = bool(np.array_equal(inertia, np.einsum("ik,ij->kij", diagonal,
-                                                                np.eye(3))))
-        # rows (n + 1,) of J_xx, J_yy, J_zz and of their inverses (tuples: cheap to unpack)
-        self._inertia_rows = tuple(_frozen(row) for row in diagonal)
-        self._inv_inertia_rows = tuple(_frozen(row) for row in 1.0 / diagonal)
+        diagonal = np.einsum("kii->ki", inertia)  # (n + 1, 3)
+        if np.array_equal(inertia, np.einsum("ki,ij->kij", diagonal, np.eye(3))):
+            inv_inertia = np.einsum("ki,ij->kij", 1.0 / diagonal, np.eye(3))  # exact 1 / J
+        else:
+            inv_inertia = np.linalg.inv(inertia)
         self._inertia = _frozen(inertia)
-        self._inv_inertia = _frozen(np.linalg.inv(inertia))
-        self._inv_mass_rows = _frozen(np.tile(1.0 / masses, (3, 1)))  # (3, n + 1)
-        self._tie_cross = _frozen(skew(tie))  # (n, 3, 3): [i] @ g = p_i x g
-        # load body torque of rope forces F (3, n): tau_b = sum_i p_i x (R^T F_i)
-        self._torque_map = _frozen(np.transpose(self._tie_cross, (1, 2, 0)).reshape(3, 3 * n))
-        self._tie_h = _frozen(np.vstack([tie.T, np.ones((1, n))]))  # (4, n) homogeneous
+        self._inv_inertia = _frozen(inv_inertia)
+        self._inv_mass = _frozen(1.0 / masses)  # (n + 1,)
         # rotors, (21): (u, tau) = unmix[i] @ w^2, built through the public thrust_and_torque
         unmix = []
         for quad in quad_list:
             thrust, torque = quad.thrust_and_torque(np.eye(4))
             unmix.append(np.vstack([thrust[None, :], torque.T]))
         self._unmix = _frozen(np.stack(unmix))  # (n, 4, 4)
-        self._max_speed_sq = _frozen(np.array([[q.max_rotor_speed**2] for q in quad_list]))
+        self._max_speed_sq = _frozen(np.array([q.max_rotor_speed**2 for q in quad_list]))
+        zeros = np.zeros(n)
+        self._rest, self._stiff, self._damp = zeros, zeros, zeros
         if self._elastic:
             assert isinstance(rope, ElasticRope)
             self._rest = _frozen(np.broadcast_to(rope.rest_length, (n,)))
@@ -255,6 +237,24 @@ class CoupledSystem:
         mask = np.array([self.wind_on_load] + [self.wind_on_quads] * n, dtype=float)
         self._wind_mask = _frozen(mask)  # (n + 1,)
         self._has_wind = not isinstance(wind, NoWind) and bool(mask.any())
+        self._wind_kind = kernel.NO_WIND
+        self._gust = np.zeros((3, 3))  # rows: amplitude, centre, 1 / width
+        if self._has_wind:
+            if type(wind) is GaussianGust:
+                self._wind_kind = kernel.GUST
+                self._gust = np.array([wind.amplitude, wind.centre, 1.0 / wind.width])
+            else:
+                self._wind_kind = kernel.TABLE
+        self._no_table = np.zeros((1, 3, 3))
+        # the held input of the current step (written by kernel.hold)
+        self._thrust = np.zeros(n + 1)
+        self._torque = np.zeros((3, n + 1))
+        self._base = np.zeros((3, n + 1))
+        self._held_forces = np.zeros((n, 3))
+        self._held_stiff = np.zeros(n)
+        self._held_damp = np.zeros(n)
+        self._ones = np.ones(n)
+        self._zero_forces = np.zeros((n, 3))
 
     # -- sizes ----------------------------------------------------------------------------
     @property
@@ -272,7 +272,16 @@ class CoupledSystem:
         """``dx/dt`` ``(12 (n + 1),)`` at time ``t`` and state ``x`` under input ``u``."""
         t = finite_scalar("t", t)
         x = self._state_vector(x)
-        return self._derivative(t, x, self._hold(u))
+        self._hold(u)
+        wind = self.wind.force(t) if self._has_wind else np.zeros(3)
+        out = np.empty_like(x)
+        if kernel.derivative(x, float(wind[0]), float(wind[1]), float(wind[2]), self._elastic,
+                             self._thrust, self._torque, self._base, self._held_forces,
+                             self._held_stiff, self._held_damp, self._rest, self.tie_points,
+                             self._inv_mass, self._inertia, self._inv_inertia,
+                             self._wind_mask, out) != kernel.OK:
+            self._raise_gimbal(x)
+        return out
 
     def step(self, t: float, x: np.ndarray | SystemState, dt: float, u: PlantInput,
              substeps: int = 1) -> np.ndarray:
@@ -286,20 +295,44 @@ class CoupledSystem:
                 or substeps < 1:
             raise ModelError("substeps", substeps, "must be an integer >= 1")
         x = self._state_vector(x)
-        held = self._hold(u)
-        h = dt / int(substeps)
-        f = self._derivative
-        for k in range(int(substeps)):
-            tk = t + k * h
-            k1 = f(tk, x, held)
-            k2 = f(tk + 0.5 * h, x + (0.5 * h) * k1, held)
-            k3 = f(tk + 0.5 * h, x + (0.5 * h) * k2, held)
-            k4 = f(tk + h, x + h * k3, held)
-            x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        if not np.isfinite(x).all():
-            raise ModelError("x", x, f"became non-finite in a step of dt={dt:g} s from t={t:g} s "
-                             "(unstable: reduce dt or raise substeps)")
-        return x
+        self._hold(u)
+        return self._rk4(t, x, dt, int(substeps))
+
+    def advance(self, t: float, x: np.ndarray, dt: float, rotor_speeds_sq: np.ndarray,
+                rope_forces: np.ndarray | None, rope_intact: np.ndarray | None,
+                motor_ok: np.ndarray | None, substeps: int = 1) -> np.ndarray:
+        """``step`` without building or validating a ``PlantInput`` (a closed loop's path):
+        ``x`` ``(12 (n + 1),)`` and ``rotor_speeds_sq`` ``(n, 4)`` float arrays,
+        ``rope_forces`` ``(n, 3)`` (ideal ropes) or ``None``, the masks ``(n,)`` bool or
+        ``None`` (all True). The result is still checked (gimbal lock, finiteness)."""
+        ones = self._ones
+        kernel.hold(rotor_speeds_sq,
+                    self._zero_forces if rope_forces is None else rope_forces,
+                    ones if rope_intact is None else rope_intact.astype(float),
+                    ones if motor_ok is None else motor_ok.astype(float), self._elastic,
+                    self._max_speed_sq, self._unmix, self._weight, self._stiff, self._damp,
+                    self._thrust, self._torque, self._base, self._held_forces,
+                    self._held_stiff, self._held_damp)
+        return self._rk4(t, x, dt, substeps)
+
+    def _rk4(self, t: float, x: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+        table = self._no_table
+        if self._wind_kind == kernel.TABLE:
+            h = dt / substeps
+            table = np.array([[self.wind.force(t + k * h + c * h) for c in (0.0, 0.5, 1.0)]
+                              for k in range(substeps)])
+        out = np.empty_like(x)
+        code = kernel.rk4(t, x, dt, substeps, self._wind_kind, self._gust, table,
+                          self._elastic, self._thrust, self._torque, self._base,
+                          self._held_forces, self._held_stiff, self._held_damp, self._rest,
+                          self.tie_points, self._inv_mass, self._inertia, self._inv_inertia,
+                          self._wind_mask, out)
+        if code == kernel.GIMBAL:
+            self._raise_gimbal(out)
+        if code == kernel.NOT_FINITE:
+            raise ModelError("x", out, f"became non-finite in a step of dt={dt:g} s from "
+                             f"t={t:g} s (unstable: reduce dt or raise substeps)")
+        return out
 
     def tie_points_world(self, x: np.ndarray | SystemState) -> tuple[np.ndarray, np.ndarray]:
         """``(positions (n, 3), velocities (n, 3))`` of the tie points, world frame:
@@ -362,150 +395,19 @@ class CoupledSystem:
         if not self._elastic and u.rope_forces is None:
             raise ModelError("u.rope_forces", None, "ideal ropes need the allocated forces")
 
-    def _hold(self, u: PlantInput) -> _Held:
-        """Digest one sample's input: rotor clipping, (21), failure masks, ideal rope forces."""
+    def _hold(self, u: PlantInput) -> None:
+        """Digest one sample's input (``kernel.hold``): rotor clipping, (21), failure masks,
+        ideal rope forces."""
         self._check_input(u)
-        n = self._n
-        speeds_sq = np.clip(u.rotor_speeds_sq, 0.0, self._max_speed_sq)
-        wrench = np.einsum("nij,nj->in", self._unmix, speeds_sq) * u.motor_ok  # (4, n)
-        thrust = np.zeros(n + 1)
-        thrust[1:] = wrench[0]
-        torque = np.zeros((3, n + 1))
-        torque[:, 1:] = wrench[1:]
-        intact = u.rope_intact.astype(float)
-        base = self._weight.copy()
-        if self._elastic:
-            return _Held(thrust, torque, base, None, self._stiff * intact,
-                         self._damp * intact)
-        assert u.rope_forces is not None
-        forces = u.rope_forces * intact[:, None]  # (n, 3) on the load
-        base[:, 0] += forces.sum(axis=0)
-        base[:, 1:] -= forces.T
-        # sum_i p_i x (R^T F_i) = sum_{b,k} gain[a, b, k] R[k, b]
-        gain = np.einsum("iab,ik->abk", self._tie_cross, forces).reshape(3, 9)
-        return _Held(thrust, torque, base, gain, None, None)
+        kernel.hold(u.rotor_speeds_sq,
+                    self._zero_forces if u.rope_forces is None else u.rope_forces,
+                    u.rope_intact.astype(float), u.motor_ok.astype(float), self._elastic,
+                    self._max_speed_sq, self._unmix, self._weight, self._stiff, self._damp,
+                    self._thrust, self._torque, self._base, self._held_forces,
+                    self._held_stiff, self._held_damp)
 
     def _raise_gimbal(self, x: np.ndarray) -> None:
         eta = x.reshape(self._n + 1, 4, 3)[:, 1]
         worst = int(np.argmin(np.abs(np.cos(eta[:, 1]))))
         field = "x.load_attitude" if worst == 0 else f"x.quad_attitude[{worst - 1}]"
         check_gimbal(eta[worst], field)
-
-    # -- the vectorised right-hand side -----------------------------------------------------
-    def _derivative(self, t: float, x: np.ndarray, held: _Held) -> np.ndarray:
-        """Unchecked ``dx/dt``, written row by row over all bodies at once.
-
-        The state is transposed once to ``(12, n + 1)`` (rows xi, eta, xi_dot, eta_dot; column
-        0 the load, column ``i + 1`` quad-rotor ``i``) so that every operation below is a
-        same-shape operation on contiguous ``(n + 1,)`` rows: on arrays this small numpy's
-        per-call overhead, which broadcasting and fancy indexing multiply, is the cost.
-        """
-        nb = self._n + 1
-        rows = x.reshape(nb, 12).T.copy()  # (12, n + 1)
-        cos, sin = np.cos(rows[3:6]), np.sin(rows[3:6])
-        cf, ct, cp = cos[0], cos[1], cos[2]
-        sf, st, sp = sin[0], sin[1], sin[2]
-        inv_ct = 1.0 / ct
-        if inv_ct.dot(inv_ct) >= _GIMBAL_BOUND:
-            self._raise_gimbal(x)
-        fd, td, pd = rows[9], rows[10], rows[11]
-
-        # the load's R = Rz Ry Rx (NOTES 1) as vec(R) = its columns, in Python floats
-        lcf, lct, lcp = cos[:, 0].tolist()
-        lsf, lst, lsp = sin[:, 0].tolist()
-        columns = [lcp * lct, lsp * lct, -lst,
-                   lcp * lst * lsf - lsp * lcf, lsp * lst * lsf + lcp * lcf, lct * lsf,
-                   lcp * lst * lcf + lsp * lsf, lsp * lst * lcf - lcp * lsf, lct * lcf]
-
-        force = held.base_force.copy()  # (3, n + 1): gravity (+ the held ideal-rope forces)
-        torque = held.torque.copy()  # (3, n + 1): rotor torques (21), load column 0
-        if self._elastic:
-            ld, lt, lp = rows[9:12, 0].tolist()
-            omega_world = (lct * lcp * ld - lsp * lt, lct * lsp * ld + lcp * lt,
-                           lp - lst * ld)  # Q eta_dot (3) of the load
-            rope, rot = self._elastic_forces(rows, columns, omega_world, held)  # (3, n)
-            force[:, 0] += rope.sum(axis=1)
-            force[:, 1:] -= rope
-            # body torque sum_i p_i x (R^T F_i) = R^T sum_i (R p_i) x F_i, the world torque of (10)
-            torque[:, 0] = self._torque_map.dot(rot.T.dot(rope).ravel())
-        else:
-            torque[:, 0] = held.torque_gain.dot(np.array(columns))  # the same, (10)
-        if self._has_wind:
-            force += np.multiply.outer(self.wind.force(t), self._wind_mask)
-
-        # thrust u R e3 = u (cp st cf + sp sf, sp st cf - cp sf, ct cf), (19) with NOTES 4
-        thrust = held.thrust
-        stcf = st * cf
-        ctcf = ct * cf
-        force[0] += thrust * (cp * stcf + sp * sf)
-        force[1] += thrust * (sp * stcf - cp * sf)
-        force[2] += thrust * ctcf
-
-        out = np.empty((12, nb))
-        out[0:6] = rows[6:12]
-        np.multiply(force, self._inv_mass_rows, out=out[6:9])
-
-        # omega_b = W eta_dot (NOTES 1)
-        stpd = st * pd
-        ctsf = ct * sf
-        w0 = fd - stpd
-        w1 = cf * td + ctsf * pd
-        w2 = ctcf * pd - sf * td
-        # omega_dot = J^-1 (tau - omega x J omega)   (Newton-Euler form of (5), NOTES 2)
-        if self._diagonal:
-            jxx, jyy, jzz = self._inertia_rows
-            j0, j1, j2 = jxx * w0, jyy * w1, jzz * w2
-            ixx, iyy, izz = self._inv_inertia_rows
-            a0 = (torque[0] - (w1 * j2 - w2 * j1)) * ixx
-            a1 = (torque[1] - (w2 * j0 - w0 * j2)) * iyy
-            a2 = (torque[2] - (w0 * j1 - w1 * j0)) * izz
-        else:
-            omega = np.stack([w0, w1, w2], axis=1)[:, :, None]  # (n + 1, 3, 1)
-            j0, j1, j2 = (self._inertia @ omega)[:, :, 0].T
-            torque[0] -= w1 * j2 - w2 * j1
-            torque[1] -= w2 * j0 - w0 * j2
-            torque[2] -= w0 * j1 - w1 * j0
-            a0, a1, a2 = (self._inv_inertia @ torque.T[:, :, None])[:, :, 0].T
-        # b = omega_dot - W_dot eta_dot
-        fp = fd * pd
-        g = td * (fd + stpd)
-        b0 = a0 + ct * (td * pd)
-        b1 = a1 + sf * g - ctcf * fp
-        b2 = a2 + cf * g + ctsf * fp
-        # eta_ddot = W^-1 b = (b0 + tan(theta) m, cf b1 - sf b2, m / ct), m = sf b1 + cf b2
-        m = sf * b1 + cf * b2
-        np.subtract(cf * b1, sf * b2, out=out[10])
-        np.multiply(m, inv_ct, out=out[11])
-        np.add(b0, st * out[11], out=out[9])
-        return out.T.ravel()
-
-    def _elastic_forces(self, rows: np.ndarray, columns: list[float],
-                        omega_world: tuple[float, float, float], held: _Held
-                        ) -> tuple[np.ndarray, np.ndarray]:
-        """``(forces on the load (3, n), R (3, 3))`` for elastic ropes (the law of
-        dynamics.ropes, unchecked). ``rows`` is the ``(12, n + 1)`` state, ``columns`` vec(R)
-        of the load, ``omega_world`` its angular velocity: tie point ``i`` sits at
-        ``xi + R p_i`` and moves at ``xi_dot + omega_world x (R p_i)``."""
-        x0, y0, z0, _, _, _, vx, vy, vz, _, _, _ = rows[:, 0].tolist()
-        wx, wy, wz = omega_world
-        a0, a1, a2, b0, b1, b2, c0, c1, c2 = columns  # the columns a, b, c of R
-        tie_map = np.array([  # [[R, xi], [skew(omega_world) R, xi_dot]] (6, 4)
-            [a0, b0, c0, x0], [a1, b1, c1, y0], [a2, b2, c2, z0],
-            [wy * a2 - wz * a1, wy * b2 - wz * b1, wy * c2 - wz * c1, vx],
-            [wz * a0 - wx * a2, wz * b0 - wx * b2, wz * c0 - wx * c2, vy],
-            [wx * a1 - wy * a0, wx * b1 - wy * b0, wx * c1 - wy * c0, vz],
-        ])
-        tie = tie_map.dot(self._tie_h)  # (6, n): tie-point positions, then velocities
-        d = rows[0:3, 1:] - tie[0:3]  # (3, n) tie point -> quad-rotor
-        d_dot = rows[6:9, 1:] - tie[3:6]
-        length = np.sqrt(np.maximum((d * d).sum(axis=0), TINY_LENGTH**2))
-        inv_length = 1.0 / length
-        stretch = length - self._rest
-        tension = held.stiffness * stretch + held.damping * ((d * d_dot).sum(axis=0) * inv_length)
-        tension = np.maximum(tension, 0.0) * (stretch > 0.0)
-        scale = tension * inv_length
-        forces = np.empty((3, self._n))
-        np.multiply(d[0], scale, out=forces[0])
-        np.multiply(d[1], scale, out=forces[1])
-        np.multiply(d[2], scale, out=forces[2])
-        return forces, tie_map[:3, :3]

@@ -190,3 +190,42 @@ def test_every_stage_of_a_sample_is_timed_and_the_columns_add_up():
                                               + s["time_quads"])
     assert s["time_dynamics"] == pytest.approx(s["time_plant"])
     assert sum(stages) <= s["wall_time"]
+
+
+_UNCOMPILED = """
+import json, sys, warnings
+warnings.simplefilter("ignore")
+from dynamics import system_kernel
+from studies.loop.closed_loop import simulate
+from studies.scenario import Scenario
+scenario = Scenario.paper().with_values(json.loads(sys.argv[1]))
+result = simulate(scenario, "qp:backend=daqp")
+print(json.dumps({"compiled": hasattr(system_kernel.rk4, "signatures"),
+                  "series": result.timeseries[json.loads(sys.argv[2])].to_numpy().tolist()}))
+"""
+
+
+@pytest.mark.parametrize("rope", ["ideal", "elastic"])
+def test_with_numba_disabled_the_same_numerics_run_as_python_and_agree(rope):
+    """One implementation: NUMBA_DISABLE_JIT=1 runs the kernels as plain Python (debugging,
+    coverage), and they give the compiled loop's numbers."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from dynamics import system_kernel
+
+    values = {"simulation.duration": 0.1, "wind.centre": [0.05, 0.05, 0.05]}
+    if rope == "elastic":
+        values.update({"rope.model": "elastic", "rope.stiffness": 200.0, "rope.damping": 20.0})
+    columns = paper_reference.series_columns(PAPER.n)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    out = subprocess.run([sys.executable, "-c", _UNCOMPILED, json.dumps(values),
+                          json.dumps(columns)], env=env, capture_output=True, text=True,
+                         check=True)
+    uncompiled = json.loads(out.stdout)
+    assert uncompiled["compiled"] is False and hasattr(system_kernel.rk4, "signatures")
+    compiled = simulate(PAPER.with_values(values), "qp:backend=daqp").timeseries[columns]
+    np.testing.assert_allclose(np.array(uncompiled["series"]), compiled.to_numpy(),
+                               rtol=1e-9, atol=1e-9)

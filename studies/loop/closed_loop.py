@@ -345,26 +345,32 @@ class LoopPlant:
         self.ideal = isinstance(system.rope, IdealRope)
         self._idle = np.zeros((system.n, 4))
 
-    def _input(self, t: float, rotor_speeds_sq: np.ndarray,
-               allocated: np.ndarray) -> PlantInput:
-        intact = motor = None
-        if self.failures.events:
-            intact, motor, _ = self.failures.masks(t)
-        # ideal ropes transmit the allocated forces, nothing from a quad-rotor without motors
-        transmitted = None
-        if self.ideal:
-            transmitted = allocated if motor is None else allocated * motor[:, None]
-        return PlantInput(rotor_speeds_sq, transmitted, intact, motor)
+    def _masks(self, t: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+        if not self.failures.events:
+            return None, None
+        intact, motor, _ = self.failures.masks(t)
+        return intact, motor
 
     def forces(self, t: float, x: np.ndarray, allocated: np.ndarray) -> np.ndarray:
-        """Force each rope applies to the load ``(n, 3)`` at ``t``, ``x``."""
-        return self.system.rope_forces(x, self._input(t, self._idle, allocated))
+        """Force each rope applies to the load ``(n, 3)`` at ``t``, ``x``: ideal ropes transmit
+        the allocated forces (nothing from a quad-rotor without motors, nothing through a
+        cut rope), elastic ones their tension."""
+        intact, motor = self._masks(t)
+        if self.ideal:
+            if motor is None:
+                return allocated
+            return allocated * (motor & intact)[:, None]
+        return self.system.rope_forces(x, PlantInput(self._idle, None, intact, motor))
 
     def step(self, t: float, x: np.ndarray, dt: float, rotor_speeds_sq: np.ndarray,
              allocated: np.ndarray) -> np.ndarray:
-        """The state ``(12 (n + 1),)`` at ``t + dt``."""
-        return self.system.step(t, x, dt, self._input(t, rotor_speeds_sq, allocated),
-                                self.substeps)
+        """The state ``(12 (n + 1),)`` at ``t + dt`` (RK4, ``CoupledSystem.advance``)."""
+        intact, motor = self._masks(t)
+        transmitted = None
+        if self.ideal:  # ideal ropes transmit the allocated forces, none without motors
+            transmitted = allocated if motor is None else allocated * motor[:, None]
+        return self.system.advance(t, x, dt, rotor_speeds_sq, transmitted, intact, motor,
+                                   self.substeps)
 
 
 def resolve_allocator(allocator: str | Allocator) -> Allocator:
