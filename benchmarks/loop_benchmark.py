@@ -1,27 +1,39 @@
 #!/usr/bin/env python3
-"""Real-time factor of the full paper maneuver (one helix turn, 62.8 s) per allocator (issue 4).
+"""Real-time factor of the full paper maneuver (one helix turn, 62.8 s) per allocator, the time
+per sample of each stage of the loop, and the numba compile time.
 
-For each allocator it runs ``simulate(Scenario.paper(), allocator)`` (after one warm-up run
-that pays the imports and solver set-up) and prints the real-time factor (simulated seconds
-per wall second) and the time per sample spent in allocation (problem building + solve),
-control (load controller, command generator, quad-rotor controllers) and dynamics (one RK4
-step of the coupled plant), plus the rest (logging, references). Then the summary metrics
-of the paper maneuver for each allocator and both rope models.
+1. Compile time: a fresh interpreter with an empty numba cache (``NUMBA_CACHE_DIR`` set to a
+   new folder) runs a 0.2 s simulation, against the same with the cache filled; the
+   difference is what the first run on a machine pays (later runs load the cache from disk).
+2. For each allocator it runs ``simulate(Scenario.paper(), allocator)`` (after a warm-up run
+   that pays the imports and solver set-up) and prints the real-time factor (simulated
+   seconds per wall second) and the microseconds per sample in each stage of
+   ``studies.loop.timer.STAGES`` (wrench, allocate, command, quads, plant, record), the
+   allocator's own ``solve`` time inside the allocate stage (``solve_us``), what the
+   allocate stage costs beyond it (``alloc_over_us``: the problem update, the fallback and
+   the force lag), and the part of the sample that is not ``solve`` (``not_solver_us``).
+3. The summary metrics of the paper maneuver for each allocator and both rope models.
 
-    python benchmarks/loop_benchmark.py [--allocators ...] [--repeat 1]
+    python benchmarks/loop_benchmark.py [--allocators ...] [--repeat 1] [--skip-compile]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
+import tempfile
+import time
 import warnings
 
 import pandas as pd
 
+from allocation import make_allocator
 from studies.errors import DivergenceError
 from studies.loop.closed_loop import simulate
 from studies.loop.comparison import DEFAULT_ALLOCATORS
+from studies.loop.timer import STAGES
 from studies.scenario import Scenario
 
 METRICS = ["load_pos_rms", "load_pos_max", "load_att_max", "quad_track_rms", "rope_force_min",
@@ -29,19 +41,63 @@ METRICS = ["load_pos_rms", "load_pos_max", "load_att_max", "quad_track_rms", "ro
            "solve_time_median", "solve_time_p95", "realtime_factor"]
 
 
+class _TimedSolver:
+    """Wraps an allocator's ``solve`` to add up its own ``solve_time``."""
+
+    def __init__(self, spec: str):
+        self.solver = make_allocator(spec)
+        self.total = 0.0
+        original = self.solver.solve
+
+        def solve(problem):
+            result = original(problem)
+            self.total += result.solve_time
+            return result
+
+        self.solver.solve = solve  # type: ignore[method-assign]
+
+
 def timing_row(spec: str, scenario: Scenario, repeat: int) -> dict:
-    best = None
+    best, best_solve = None, 0.0
     for _ in range(repeat):
-        result = simulate(scenario, spec)
+        timed = _TimedSolver(spec)
+        result = simulate(scenario, timed.solver)
         if best is None or result.wall_time < best.wall_time:
-            best = result
+            best, best_solve = result, timed.total
     s = best.summary
     per = 1e6 / s["samples"]
-    rest = s["wall_time"] - s["time_allocation"] - s["time_control"] - s["time_dynamics"]
-    return {"allocator": best.allocator, "realtime_factor": s["realtime_factor"],
-            "wall_s": s["wall_time"], "alloc_us": s["time_allocation"] * per,
-            "control_us": s["time_control"] * per, "dynamics_us": s["time_dynamics"] * per,
-            "rest_us": rest * per, "total_us": s["wall_time"] * per}
+    row = {"allocator": best.allocator, "realtime_factor": s["realtime_factor"],
+           "total_us": s["wall_time"] * per}
+    row.update({f"{name}_us": s[f"time_{name}"] * per for name in STAGES})
+    row["solve_us"] = best_solve * per
+    row["alloc_over_us"] = row["allocate_us"] - row["solve_us"]
+    row["not_solver_us"] = row["total_us"] - row["solve_us"]
+    return row
+
+
+_COMPILE_PROBE = """
+import time, warnings
+warnings.simplefilter("ignore")
+start = time.perf_counter()
+from studies.loop.closed_loop import simulate
+from studies.scenario import Scenario
+simulate(Scenario.paper().with_values({"simulation.duration": 0.2}), "qp:backend=daqp")
+elastic = {"simulation.duration": 0.2, "rope.model": "elastic", "rope.stiffness": 20.0,
+           "rope.damping": 5.0}
+simulate(Scenario.paper().with_values(elastic), "qp:backend=daqp")
+print(time.perf_counter() - start)
+"""
+
+
+def compile_time() -> tuple[float, float]:
+    """``(cold, warm)`` seconds of a fresh interpreter's first two short runs (ideal and
+    elastic ropes) with an empty numba cache and with the filled one."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        runs = [float(subprocess.run([sys.executable, "-c", _COMPILE_PROBE], env=env,
+                                     capture_output=True, text=True, check=True).stdout)
+                for _ in range(2)]
+    return runs[0], runs[1]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,7 +107,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeat", type=int, default=1, help="runs per allocator (best kept)")
     parser.add_argument("--stiffness", type=float, default=20.0,
                         help="elastic rope stiffness for the metrics table (N/m)")
+    parser.add_argument("--skip-compile", action="store_true",
+                        help="do not measure the numba compile time")
+    parser.add_argument("--skip-metrics", action="store_true",
+                        help="do not print the summary metrics tables")
     args = parser.parse_args(argv)
+    print(f"# load average before: {os.getloadavg()}")
+    if not args.skip_compile:
+        start = time.perf_counter()
+        cold, warm = compile_time()
+        print(f"# numba compile (first run on a machine, empty cache): {cold - warm:.1f} s "
+              f"(fresh interpreter, two 0.2 s runs: {cold:.1f} s cold cache, {warm:.1f} s "
+              f"warm cache; measured in {time.perf_counter() - start:.0f} s)")
     paper = Scenario.paper()
     simulate(paper.with_values({"simulation.duration": 1.0}), args.allocators[0])  # warm-up
     for spec in args.allocators:  # each allocator's own set-up
@@ -60,8 +127,12 @@ def main(argv: list[str] | None = None) -> int:
     table = pd.DataFrame(rows).set_index("allocator")
     print(f"# paper maneuver, {paper.simulation.duration:.1f} s at dt = {paper.simulation.dt} s"
           f" ({round(paper.simulation.duration / paper.simulation.dt)} samples), ideal ropes")
-    with pd.option_context("display.width", 200, "display.float_format", "{:.1f}".format):
+    with pd.option_context("display.width", 250, "display.max_columns", 30,
+                           "display.float_format", "{:.1f}".format):
         print(table.to_string())
+    print(f"# load average after the timing runs: {os.getloadavg()}")
+    if args.skip_metrics:
+        return 0
     for model in ("ideal", "elastic"):
         scenario = paper if model == "ideal" else paper.with_values(
             {"rope.model": "elastic", "rope.stiffness": args.stiffness,
