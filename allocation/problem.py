@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 
 from .errors import AllocationError
 from .priority_settings import check_priority
@@ -201,43 +202,33 @@ class AllocationProblem:
         puts a tie point inside the sphere does NOT raise: the new problem carries the reason
         in ``defect`` (and allocators answer it with the ``ill-posed`` status).
         """
-        rot = rotation if type(rotation) is np.ndarray and rotation.dtype == np.float64 \
-            else np.array(rotation, dtype=float)
-        if rot.shape != (3, 3) or not math.isfinite(float(rot.sum())):
-            rot = _array("rotation", rotation, 2)
-            if rot.shape != (3, 3):
-                raise AllocationError("rotation", rotation, f"has shape {rot.shape}, "
-                                      "expected (3, 3)")
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rot.tolist()
-        off = max(abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0),
-                  abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
-                  abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0),
-                  abs(r00 * r01 + r10 * r11 + r20 * r21),
-                  abs(r00 * r02 + r10 * r12 + r20 * r22),
-                  abs(r01 * r02 + r11 * r12 + r21 * r22))
-        det = (r00 * (r11 * r22 - r12 * r21) - r01 * (r10 * r22 - r12 * r20)
-               + r02 * (r10 * r21 - r11 * r20))
-        if not off <= 1e-6 or det <= 0:
-            raise AllocationError("rotation", rotation, "is not a proper rotation matrix "
-                                  "(R^T R = I, det R = +1)")
-        wrench = np.empty(6)
-        wrench[:3] = force
-        wrench[3:] = torque
-        if not math.isfinite(float(wrench.sum())):
-            bad = "force" if not np.isfinite(wrench[:3]).all() else "torque"
-            raise AllocationError(bad, force if bad == "force" else torque,
-                                  "contains NaN or infinity")
+        n = self.n
+        rot = np.array(rotation, dtype=float)
+        force = np.asarray(force, dtype=float)
+        torque = np.asarray(torque, dtype=float)
+        if rot.shape != (3, 3):
+            raise AllocationError("rotation", rotation, f"has shape {rot.shape}, expected (3, 3)")
+        for name, vec in (("force", force), ("torque", torque)):
+            if vec.shape != (3,):
+                raise AllocationError(name, vec, f"has shape {vec.shape}, expected (3,)")
         if active is None:
-            mask = self.mask if self.all_active else np.ones(self.n, dtype=bool)
+            mask = self.mask if self.all_active else np.ones(n, dtype=bool)
         else:
-            mask = _mask(active, self.n)
+            mask = _mask(active, n)
             if np.array_equal(mask, self.mask):
                 mask = self.mask
-        arms = self.tie_points @ rot.T
-        axes = arms.copy()
-        axes[:, 2] -= self.sphere_height
-        norms2 = np.einsum("ij,ij->i", axes, axes)
-        slack = norms2 - self.sphere_radius**2
+        arms, axes, wrench = np.empty((n, 3)), np.empty((n, 3)), np.empty(6)
+        norms, slack = np.empty(n), np.empty(n)
+        code, bad = _geometry(self.tie_points, rot, force, torque, self.sphere_height,
+                              self.sphere_radius, arms, axes, norms, slack, wrench)
+        if code == _NOT_FINITE:
+            name = ("rotation" if not np.isfinite(rot).all() else
+                    "force" if not np.isfinite(force).all() else "torque")
+            raise AllocationError(name, {"rotation": rotation, "force": force,
+                                         "torque": torque}[name], "contains NaN or infinity")
+        if code == _NOT_ROTATION:
+            raise AllocationError("rotation", rotation, "is not a proper rotation matrix "
+                                  "(R^T R = I, det R = +1)")
         new = object.__new__(AllocationProblem)
         fields = new.__dict__
         fields.update(self.__dict__)
@@ -247,16 +238,12 @@ class AllocationProblem:
             for name in ("bounded", "all_active"):
                 if name in self.__dict__:
                     fields[name] = self.__dict__[name]
-        force_view, torque_view = wrench[:3], wrench[3:]
-        for value in (rot, arms, axes, slack, wrench, mask):
+        for value in (rot, arms, axes, norms, slack, wrench, mask):
             value.setflags(write=False)
-        norms = np.sqrt(norms2)
-        norms.setflags(write=False)
-        fields.update(rotation=rot, force=force_view, torque=torque_view, arms=arms, axes=axes,
+        fields.update(rotation=rot, force=wrench[:3], torque=wrench[3:], arms=arms, axes=axes,
                       axis_norms=norms, cone_slack=slack, wrench=wrench, mask=mask,
                       active=None if active is None else mask, defect=None)
-        if slack.min() <= 0:
-            bad = int(np.argmax(slack <= 0))
+        if code == _ILL_POSED:
             fields["defect"] = (
                 f"tie_points[{bad}] lies inside the constraint sphere (|R p - r_o e3| = "
                 f"{norms[bad]:.4g} <= r = {self.sphere_radius:.4g}): (12) is ill-posed "
@@ -374,6 +361,51 @@ class AllocationProblem:
             raise AllocationError("forces", forces, f"has shape {arr.shape}, "
                                   f"expected ({self.n}, 3)")
         return arr
+
+
+_OK, _NOT_FINITE, _NOT_ROTATION, _ILL_POSED = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def _geometry(tie, rot, force, torque, r_o, radius, arms, axes, norms, slack, wrench):
+    """The checks and derived arrays of ``AllocationProblem.updated``: ``wrench = (f, tau)``,
+    ``arms = R p_i``, ``axes = a_i = R p_i - r_o e3``, ``norms = |a_i|``, ``slack = |a_i|^2 -
+    r^2`` (11)-(12). Returns ``(code, index)``: ``_NOT_FINITE``, ``_NOT_ROTATION`` (R^T R = I
+    and det R = +1 to 1e-6), ``_ILL_POSED`` with the first tie point inside the sphere, or
+    ``_OK``."""
+    total = 0.0
+    for r in range(3):
+        wrench[r] = force[r]
+        wrench[3 + r] = torque[r]
+        total += force[r] + torque[r] + rot[r, 0] + rot[r, 1] + rot[r, 2]
+    if not math.isfinite(total):
+        return _NOT_FINITE, -1
+    worst = 0.0
+    for a in range(3):
+        for b in range(a, 3):
+            dot = rot[0, a] * rot[0, b] + rot[1, a] * rot[1, b] + rot[2, a] * rot[2, b]
+            worst = max(worst, abs(dot - (1.0 if a == b else 0.0)))
+    det = (rot[0, 0] * (rot[1, 1] * rot[2, 2] - rot[1, 2] * rot[2, 1])
+           - rot[0, 1] * (rot[1, 0] * rot[2, 2] - rot[1, 2] * rot[2, 0])
+           + rot[0, 2] * (rot[1, 0] * rot[2, 1] - rot[1, 1] * rot[2, 0]))
+    if not worst <= 1e-6 or det <= 0.0:
+        return _NOT_ROTATION, -1
+    bad = -1
+    for i in range(tie.shape[0]):
+        sq = 0.0
+        for r in range(3):
+            arm = rot[r, 0] * tie[i, 0] + rot[r, 1] * tie[i, 1] + rot[r, 2] * tie[i, 2]
+            arms[i, r] = arm
+            axis = arm - r_o if r == 2 else arm
+            axes[i, r] = axis
+            sq += axis * axis
+        norms[i] = math.sqrt(sq)
+        slack[i] = sq - radius * radius
+        if slack[i] <= 0.0 and bad < 0:
+            bad = i
+    if bad >= 0:
+        return _ILL_POSED, bad
+    return _OK, -1
 
 
 def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
