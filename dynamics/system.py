@@ -227,7 +227,7 @@ class CoupledSystem:
             unmix.append(np.vstack([thrust[None, :], torque.T]))
         self._unmix = _frozen(np.stack(unmix))  # (n, 4, 4)
         self._max_speed_sq = _frozen(np.array([q.max_rotor_speed**2 for q in quad_list]))
-        zeros = np.zeros(n)
+        zeros = _frozen(np.zeros(n))  # every kernel argument keeps one type (one compilation)
         self._rest, self._stiff, self._damp = zeros, zeros, zeros
         if self._elastic:
             assert isinstance(rope, ElasticRope)
@@ -254,7 +254,7 @@ class CoupledSystem:
         self._held_stiff = np.zeros(n)
         self._held_damp = np.zeros(n)
         self._ones = np.ones(n)
-        self._zero_forces = np.zeros((n, 3))
+        self._zero_forces = _frozen(np.zeros((n, 3)))
 
     # -- sizes ----------------------------------------------------------------------------
     @property
@@ -306,8 +306,12 @@ class CoupledSystem:
         ``rope_forces`` ``(n, 3)`` (ideal ropes) or ``None``, the masks ``(n,)`` bool or
         ``None`` (all True). The result is still checked (gimbal lock, finiteness)."""
         ones = self._ones
-        kernel.hold(rotor_speeds_sq,
-                    self._zero_forces if rope_forces is None else rope_forces,
+        if rope_forces is None:
+            rope_forces = self._zero_forces
+        elif rope_forces.flags.writeable:  # the kernel takes them read-only (one compilation)
+            rope_forces = rope_forces.view()
+            rope_forces.setflags(write=False)
+        kernel.hold(rotor_speeds_sq, rope_forces,
                     ones if rope_intact is None else rope_intact.astype(float),
                     ones if motor_ok is None else motor_ok.astype(float), self._elastic,
                     self._max_speed_sq, self._unmix, self._weight, self._stiff, self._damp,

@@ -180,7 +180,8 @@ class ClosedLoop:
         ``(12 (n + 1),)``."""
         s = self.scenario
         ref = self.trajectory(0.0)
-        cmd = self.load_controller.wrench(ref.position, ref.attitude, ref.velocity, ref.rate, ref)
+        load = np.concatenate([ref.position, ref.attitude, ref.velocity, ref.rate])
+        cmd = self.load_controller.wrench(load[0:3], load[3:6], load[6:9], load[9:12], ref)
         rot = rotation(ref.attitude)
         _, _, active = self.failures.masks(0.0)
         a = s.allocation
@@ -195,7 +196,6 @@ class ClosedLoop:
         forces = np.array(result.forces)
         self._held = forces.copy()
         lengths = self.rope.length_for_tension(np.linalg.norm(forces, axis=1))
-        load = np.concatenate([ref.position, ref.attitude, ref.velocity, ref.rate])
         points, velocities = self.generator.start(load, rot, forces, lengths)
         omega = world_rate_map(ref.attitude) @ ref.rate
         q = self.quad_model
