@@ -52,6 +52,7 @@ from allocation import AllocationError, make_allocator
 
 from ..errors import ScenarioError
 from ..loop.result import SimulationLog, summarize
+from ..loop.timer import STAGES
 from ..scenario.model import Scenario
 from .manifest import package_version
 
@@ -61,7 +62,8 @@ MODES = ("grid", "random")
 DEFAULT_METRICS = ("load_pos_rms", "load_att_rms", "rope_force_max", "quad_separation_min",
                    "solve_time_median")
 TIMING_METRICS = ("solve_time_median", "solve_time_p95", "time_allocation", "time_control",
-                  "time_dynamics", "wall_time", "realtime_factor")
+                  "time_dynamics", *(f"time_{stage}" for stage in STAGES), "wall_time",
+                  "realtime_factor")
 """Summary metrics that measure the machine, not the run (they differ between repeats)."""
 SEED_FIELD = "simulation.seed"
 
