@@ -82,3 +82,15 @@ def test_failure_study_animates_each_run_in_its_folder(tmp_path):
     assert main(["failure", str(spec), "--out", str(out), "--jobs", "1", "-q",
                  "--no-figures", "--animate"]) == 0
     assert gifs[0].stat().st_mtime_ns == stamp  # a resumed study keeps its animations
+
+
+def test_sweep_animates_each_finished_run_in_its_folder(tmp_path):
+    spec = tmp_path / "spec.toml"
+    spec.write_text('allocators = ["pinv"]\n[overrides]\nsimulation.duration = 0.4\n'
+                    "[grid]\nwind.amplitude = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]\n")
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--jobs", "1", "--quiet", "--animate", "--out",
+                 str(out)]) == 0
+    runs = [p for p in (out / "runs").iterdir() if p.is_dir()]
+    assert len(runs) == 2
+    assert all(_gif_frames(run / "animation.gif") == 4 for run in runs)

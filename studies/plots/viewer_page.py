@@ -58,7 +58,7 @@ PAGE_SCRIPT = r"""
       base[r] = traces.length;
       traces.push(Object.assign({type: "scatter3d", mode: "lines", name: tag + ": reference",
         line: {color: "#444", width: 2, dash: "dash"}, opacity: op * 0.8,
-        legendgroup: tag, hoverinfo: "skip"}, xyz(run.reference)));
+        legendgroup: tag, showlegend: r === 0, hoverinfo: "skip"}, xyz(run.reference)));
       traces.push(Object.assign({type: "scatter3d", mode: "lines", name: tag + ": load",
         line: {color: run.colour, width: 4, dash: dash}, opacity: op, legendgroup: tag},
         xyz(run.load.slice(0, f + 1))));
