@@ -58,8 +58,6 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
 def run_figures(folder: Path, timeseries, weights, scenario: dict[str, Any], title: str):
     """The figures of one run (``studies.plots.run.write_run_figures``) in ``folder``."""
-    import numpy as np
-
     from ..plots.run import write_run_figures
     from ..scenario.model import Scenario
 
@@ -68,7 +66,7 @@ def run_figures(folder: Path, timeseries, weights, scenario: dict[str, Any], tit
     s = Scenario.from_dict(scenario, "")
     gusts = tuple(s.wind.centre) if s.wind.enabled else ()
     return write_run_figures(folder, timeseries, weights, gusts, title,
-                             np.array(s.load.tie_points, dtype=float))
+                             s.load.tie_point_array())
 
 
 def compare_figures(out: Path, runs: dict[str, tuple]) -> list[Path]:

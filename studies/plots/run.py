@@ -22,6 +22,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from ..errors import ScenarioError  # noqa: E402
 from ..files import save_figure  # noqa: E402
 
 
@@ -57,10 +58,21 @@ def maneuver_3d(ts: pd.DataFrame, instants: int = 6, title: str = "",
     """Load path, quad-rotor paths and the ropes at ``instants`` times (Fig. 4).
 
     With ``tie_points`` ``(n, 3)`` (body frame) the ropes start at the tie points, else at
-    the load's centre."""
+    the load's centre.
+
+    Raises
+    ------
+    ScenarioError
+        ``tie_points`` does not hold one point ``(3,)`` per quad-rotor of ``ts``.
+    """
     from dynamics.rotations import rotation
 
     n = _count(ts)
+    if tie_points is not None:
+        tie_points = np.asarray(tie_points, dtype=float)
+        if tie_points.shape != (n, 3):
+            raise ScenarioError("tie_points", tie_points.tolist(), f"must be {n} points "
+                                f"(n, 3), one per quad-rotor of the run")
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     ax.plot(ts.load_x, ts.load_y, ts.load_z, color="k", lw=1.5, label="load")
@@ -74,7 +86,7 @@ def maneuver_3d(ts: pd.DataFrame, instants: int = 6, title: str = "",
         ends = np.tile(load, (n, 1))
         if tie_points is not None:
             rot = rotation(np.array([row.load_phi, row.load_theta, row.load_psi]))
-            ends = load + np.asarray(tie_points, dtype=float) @ rot.T
+            ends = load + tie_points @ rot.T
             ax.plot(*np.vstack([ends, ends[:1]]).T, color="k", lw=0.8)
         for i in range(1, n + 1):
             quad = np.array([row[f"q{i}_x"], row[f"q{i}_y"], row[f"q{i}_z"]])
