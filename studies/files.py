@@ -1,5 +1,11 @@
-"""Atomic file writing: every file a study writes goes to a temporary sibling first and is
-renamed into place, so a crash or kill -9 never leaves a half-written file behind."""
+"""Atomic file writing and checked file reading.
+
+Every file a study writes goes to a temporary sibling first and is renamed into place, so a
+crash or kill -9 never leaves a half-written file behind; it gets the mode a plain ``open``
+would give it (``0o666`` less the umask), so results can be shared with a group.
+``read_text_file`` reads an input file (scenario, spec, grid) and turns every way that can
+fail, unreadable or not UTF-8, into one ``ScenarioError`` naming the file.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +17,39 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+from .errors import ScenarioError
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it where the platform allows."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as handle:
+            for line in handle:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def read_text_file(path: str | os.PathLike[str], field: str) -> str:
+    """The UTF-8 text of the input file ``path``.
+
+    Raises
+    ------
+    ScenarioError
+        naming ``field`` and the path, when the file cannot be read or is not UTF-8.
+    """
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(field, str(path), f"cannot be read: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(field, str(path), f"is not UTF-8 text (byte {exc.start}: "
+                            f"{exc.reason})") from exc
 
 
 @contextlib.contextmanager
@@ -26,6 +65,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         yield tmp_path
         with open(tmp_path, "rb") as handle:
             os.fsync(handle.fileno())
+        os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes it 0600
         os.replace(tmp_path, target)
     except BaseException:
         tmp_path.unlink(missing_ok=True)

@@ -41,6 +41,7 @@ import itertools
 import json
 import math
 import os
+import re
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -51,6 +52,7 @@ import numpy as np
 from allocation import AllocationError, make_allocator
 
 from ..errors import ScenarioError
+from ..files import read_text_file
 from ..loop.result import SimulationLog, summarize
 from ..loop.timer import STAGES
 from ..scenario.model import Scenario
@@ -162,7 +164,7 @@ class SweepSpec:
         put = object.__setattr__
         if not isinstance(self.base, Scenario):
             raise ScenarioError("scenario", type(self.base).__name__, "must be a Scenario")
-        _check_str("name", self.name)
+        check_folder_name("name", self.name)
         _check_str("description", self.description)
         if self.mode not in MODES:
             raise ScenarioError("mode", self.mode, f"must be one of {list(MODES)}")
@@ -312,6 +314,27 @@ class SweepSpec:
 
 
 # -- helpers -------------------------------------------------------------------------------
+FOLDER_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9 ._+-]*")
+"""What a spec's ``name`` may be: one folder name under ``results/sweeps/`` (or
+``results/failure/``), never a path, never empty."""
+
+
+def check_folder_name(key: str, value: Any) -> str:
+    """``value`` when it can name one output folder (``FOLDER_NAME``).
+
+    Raises
+    ------
+    ScenarioError
+        when it is not a string, is empty, holds a path separator or starts with a dot.
+    """
+    _check_str(key, value)
+    if not FOLDER_NAME.fullmatch(value):
+        raise ScenarioError(key, value, "must be a folder name: letters, digits, spaces and "
+                            ". _ + - "
+                            "starting with a letter or digit (no path, not empty)")
+    return value
+
+
 def _check_str(key: str, value: Any) -> None:
     if not isinstance(value, str):
         raise ScenarioError(key, value, "must be a string")
@@ -325,10 +348,7 @@ def read_spec(source: str | os.PathLike[str], default_name: str
     if isinstance(source, os.PathLike) or (isinstance(source, str) and "\n" not in source
                                            and source.strip().endswith(".toml")):
         path = Path(source)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ScenarioError("spec", str(source), f"cannot be read: {exc}") from exc
+        text = read_text_file(path, "spec")
     else:
         text = str(source)
     try:

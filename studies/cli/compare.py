@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from .animate import ANIMATION, animate_folders, animate_option
 from .options import (
@@ -13,6 +12,7 @@ from .options import (
     load_scenario,
     quiet_options,
     scenario_options,
+    writable_folder,
 )
 
 
@@ -46,7 +46,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     specs = list(args.allocators or DEFAULT_ALLOCATORS)
     for spec in specs:  # every spec is checked before the first simulation
         make_allocator(spec)
-    out = Path(args.out)
+    out = writable_folder(args.out)
     bar = CompareProgress(len(specs), not args.quiet)
     try:
         comparison = compare(scenario, specs, progress=bar)

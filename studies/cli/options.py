@@ -75,6 +75,30 @@ def load_scenario(path: str | None, assignments: Sequence[str] | None = None):
     return scenario.with_values(values) if values else scenario
 
 
+def writable_folder(path: str | Path, option: str = "--out") -> Path:
+    """``path`` as a folder this process can write into, created when missing; checked
+    before any simulation so that a bad ``--out`` costs nothing.
+
+    Raises
+    ------
+    ScenarioError
+        naming ``option`` and the path, when the folder cannot be created or written.
+    """
+    import tempfile
+
+    from ..errors import ScenarioError
+
+    folder = Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise ScenarioError(option, str(folder), f"is not a writable folder: "
+                            f"{exc.strerror or exc}") from exc
+    return folder
+
+
 def command_line(args: argparse.Namespace) -> list[str]:
     """The command line as the manifest records it (``["squadlift", ...]``)."""
     return ["squadlift", *getattr(args, "argv", [])]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from .animate import ANIMATION, animate_folders, animate_option
 from .options import (
@@ -14,6 +13,7 @@ from .options import (
     load_scenario,
     quiet_options,
     scenario_options,
+    writable_folder,
 )
 
 
@@ -50,7 +50,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(describe_table(scenario.describe()))
         return 0
     allocator = make_allocator(args.allocator)
-    out = Path(args.out)
+    out = writable_folder(args.out)
     bar = SampleProgress(f"{scenario.name} / {allocator.label}", not args.quiet)
     try:
         result = simulate(scenario, allocator, progress=bar)

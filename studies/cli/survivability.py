@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import os
 import tomllib
-from pathlib import Path
 
 from ..errors import ScenarioError
 from .options import (
@@ -21,6 +20,7 @@ from .options import (
     load_scenario,
     parallel_options,
     quiet_options,
+    writable_folder,
 )
 
 SURVIVABILITY_ALLOCATORS = ("sqp", "socp:cone=inscribed", "socp:cone=linearized",
@@ -70,12 +70,12 @@ def cmd_survivability(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, args.set)
     grid = SurvivabilityGrid() if args.grid is None else read_grid(args.grid)
     allocators = list(args.allocators or SURVIVABILITY_ALLOCATORS)
+    out = writable_folder(args.out)
     failures = None if args.failures is None else [parse_failure_set(s, "--failures")
                                                    for s in args.failures]
     result = survivability(scenario, allocators, grid=grid, failure_sets=failures,
                            dask=args.dask, jobs=jobs(args),
                            progress=print_progress(not args.quiet))
-    out = Path(args.out)
     result.write(out, figures=not args.no_figures)
     bound = scenario.rope_force_bound()
     write_manifest(out, build_manifest(
@@ -108,11 +108,11 @@ def parse_failure_set(text: str, where: str = "--failures") -> tuple[int, ...]:
 def read_grid(path: str | os.PathLike[str]):
     """A ``SurvivabilityGrid`` from a TOML file: its keys at the top level or in ``[grid]``."""
     from ..failure.survivability_map import SurvivabilityGrid
+    from ..files import read_text_file
 
+    text = read_text_file(path, "--grid")
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ScenarioError("--grid", str(path), f"cannot be read: {exc}") from exc
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError("--grid", str(path), f"is not valid TOML: {exc}") from exc
     if set(data) == {"grid"}:

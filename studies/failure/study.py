@@ -83,7 +83,14 @@ import pandas as pd
 
 from ..batch.executors import make_executor
 from ..batch.manifest import build_manifest, now, write_manifest
-from ..batch.spec import RunTask, base_scenario, check_allocators, read_spec, run_id
+from ..batch.spec import (
+    RunTask,
+    base_scenario,
+    check_allocators,
+    check_folder_name,
+    read_spec,
+    run_id,
+)
 from ..batch.worker import execute_run, failure_row, split_finished
 from ..errors import ScenarioError
 from ..files import write_csv, write_json
@@ -256,9 +263,9 @@ class FailureSpec:
         put = object.__setattr__
         if not isinstance(self.base, Scenario):
             raise ScenarioError("scenario", type(self.base).__name__, "must be a Scenario")
-        for key in ("name", "description"):
-            if not isinstance(getattr(self, key), str):
-                raise ScenarioError(key, getattr(self, key), "must be a string")
+        check_folder_name("name", self.name)
+        if not isinstance(self.description, str):
+            raise ScenarioError("description", self.description, "must be a string")
         if not isinstance(self.recovery, RecoverySettings):
             raise ScenarioError("recovery", self.recovery, "must be a RecoverySettings")
         put(self, "allocators", check_allocators(self.allocators))

@@ -24,7 +24,9 @@ detection delay.
 
 from __future__ import annotations
 
+import functools
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -49,7 +51,7 @@ from control.quad import QuadCommand
 from control.trajectory import LoadReference
 from dynamics.errors import ModelError
 from dynamics.quadrotor import Quadrotor
-from dynamics.rigid_body import RigidBody
+from dynamics.rigid_body import RigidBody, UnphysicalInertiaWarning
 from dynamics.ropes import ElasticRope, IdealRope
 from dynamics.rotations import (
     cross_rows,
@@ -129,7 +131,14 @@ class ClosedLoop:
         s = scenario
         tie = s.load.tie_point_array()
         n = tie.shape[0]
-        load = RigidBody(s.load.mass, np.diag(s.load.inertia), name="load")
+        with warnings.catch_warnings(record=True) as unphysical:
+            warnings.simplefilter("always", UnphysicalInertiaWarning)
+            load = RigidBody(s.load.mass, np.diag(s.load.inertia), name="load")
+            load_model = RigidBody(s.load.mass * s.model.load_mass,
+                                   np.diag(s.load.inertia) * s.model.load_inertia,
+                                   name="load_model")
+        if unphysical:
+            _warn_unphysical_inertia(tuple(s.load.inertia))
         quad = _quad(s, 1.0, 1.0, "quad")
         if s.rope.model == "ideal":
             rope: IdealRope | ElasticRope = IdealRope(s.rope.length)
@@ -143,8 +152,6 @@ class ClosedLoop:
                                         wind_on_quads=s.wind.on_quads),
                           failures, s.simulation.substeps)
         m = s.model
-        load_model = RigidBody(s.load.mass * m.load_mass,
-                               np.diag(s.load.inertia) * m.load_inertia, name="load_model")
         quad_model = _quad(s, m.quad_mass, m.quad_inertia, "quad_model")
         lc = s.load_control
         load_controller = LoadController(load_model, LoadGains(
@@ -299,6 +306,16 @@ def _adaptive(s: Scenario) -> tuple[AdaptiveParams, AdaptiveParams]:
     attitude = AdaptiveParams(**common, lyapunov_q=a.attitude_q,
                               input_scales=a.attitude_input_scales, seed=s.simulation.seed + 1)
     return position, attitude
+
+
+@functools.cache
+def _warn_unphysical_inertia(inertia: tuple[float, ...]) -> None:
+    """One ``UnphysicalInertiaWarning`` line per process and inertia, however many loops are
+    built (a sweep builds one per run, in every worker)."""
+    warnings.warn_explicit(
+        f"load.inertia {list(inertia)} breaks the triangle inequality (no real body has it; "
+        "studies.scenario.BOX_INERTIA is a physical alternative); simulating anyway",
+        UnphysicalInertiaWarning, filename="squadlift", lineno=0)
 
 
 class FailureSchedule:

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..errors import ScenarioError
 from ..files import write_csv, write_json, write_text
 from .timer import STAGES
 
@@ -202,18 +203,35 @@ class SimulationResult:
 
     @classmethod
     def load(cls, folder: str | os.PathLike[str]) -> SimulationResult:
-        """Read a folder written by ``to_csv``."""
+        """Read a folder written by ``to_csv``.
+
+        Raises
+        ------
+        ScenarioError
+            naming the file, when one of the folder's files is missing, empty or unreadable.
+        """
         import json
         import tomllib
 
         src = Path(folder)
-        ts = pd.read_csv(src / "timeseries.csv")
-        summary = json.loads((src / "summary.json").read_text())
-        scenario = tomllib.loads((src / "scenario.toml").read_text())
+
+        def read(name: str, parse):
+            try:
+                return parse(src / name)
+            except (OSError, UnicodeDecodeError, ValueError, pd.errors.EmptyDataError,
+                    tomllib.TOMLDecodeError) as exc:
+                reason = "is empty" if isinstance(exc, pd.errors.EmptyDataError) else \
+                    f"cannot be read: {exc}"
+                raise ScenarioError(name, str(src / name), reason) from exc
+
+        ts = read("timeseries.csv", pd.read_csv)
+        summary = read("summary.json", lambda p: json.loads(p.read_text(encoding="utf-8")))
+        scenario = read("scenario.toml",
+                        lambda p: tomllib.loads(p.read_text(encoding="utf-8")))
         weights = np.zeros((len(ts), 2, 1, 3))
         wpath = src / "adaptive_weights.csv"
         if wpath.exists():
-            weights = weights_array(pd.read_csv(wpath))
+            weights = weights_array(read(wpath.name, pd.read_csv))
         allocator = summary.pop("allocator", "")
         error = summary.pop("error", None)
         wall = float(summary.get("wall_time", float("nan")))

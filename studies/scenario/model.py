@@ -22,7 +22,7 @@ import numpy as np
 import tomli_w
 
 from ..errors import ScenarioError
-from ..files import write_text
+from ..files import read_text_file, write_text
 from . import layouts
 from .params import Section, param
 
@@ -344,9 +344,5 @@ class Scenario(Section):
 def _read_source(source: str | os.PathLike[str]) -> str:
     if isinstance(source, os.PathLike) or (isinstance(source, str) and "\n" not in source
                                            and source.endswith(".toml")):
-        try:
-            with open(source, encoding="utf-8") as handle:
-                return handle.read()
-        except OSError as exc:
-            raise ScenarioError("scenario", str(source), f"cannot be read: {exc}") from exc
+        return read_text_file(source, "scenario")
     return str(source)
