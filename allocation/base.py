@@ -213,6 +213,8 @@ def parse_spec(spec: str) -> tuple[str, dict[str, Any]]:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise AllocationError("allocator", spec, f"option {item!r} is not key=value")
+        if key.strip() in options:
+            raise AllocationError("allocator", spec, f"gives option {key.strip()!r} twice")
         options[key.strip()] = _literal(value.strip())
     return name.strip(), options
 

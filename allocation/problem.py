@@ -435,6 +435,8 @@ def _array(name: str, value: object, ndim: int) -> np.ndarray:
 def _scalar(name: str, value: object) -> float:
     if isinstance(value, bool):
         raise AllocationError(name, value, "must be a number, not a bool")
+    if isinstance(value, str | bytes):
+        raise AllocationError(name, value, "must be a number, not a string")
     try:
         number = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError) as exc:

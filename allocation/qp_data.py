@@ -21,6 +21,9 @@ DIRECT_BACKENDS = ("osqp", "daqp")
 """Backends that call the solver's own API (no qpsolvers)."""
 QPSOLVERS_PREFIX = "qpsolvers."
 CAPS = ("plane", "tent")
+MAX_FACES = 256
+"""The most faces of a rope's polyhedral cone: 256 already approximates the circular cone to
+within 1e-4 of its angle; more only slows every sample."""
 DEFAULTS: dict[str, Any] = {
     "backend": "osqp", "faces": 8, "weights": None, "cap": "plane", "eps_abs": 1e-6,
     "eps_rel": 1e-6, "max_iterations": 4000, "polish": True,
@@ -55,7 +58,12 @@ class QPSettings:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "backend", _backend(self.backend))
-        object.__setattr__(self, "faces", _integer("faces", self.faces, 3))
+        faces = _integer("faces", self.faces, 3)
+        if faces > MAX_FACES:
+            raise AllocationError("faces", faces, f"must be <= {MAX_FACES}: each rope gets "
+                                  f"{faces} inequality rows per sample (a dense QP of "
+                                  f"{6 + 4 * faces} x 12 for 4 ropes)")
+        object.__setattr__(self, "faces", faces)
         object.__setattr__(self, "weights", _weights(self.weights))
         if self.cap not in CAPS:
             raise AllocationError("cap", self.cap, f"must be one of {', '.join(CAPS)}")

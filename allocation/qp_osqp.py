@@ -165,12 +165,19 @@ class OSQPBackend:
         self._workspace: OSQPWorkspace | None = None
 
     def solve(self, data: QPData, warm: np.ndarray | None) -> Outcome:
-        ws = self._workspace
-        if ws is None or ws.shape != (data.n, data.n_faces, data.n_caps) or (
-                ws.weights is not data.weights):
-            ws = self._workspace = OSQPWorkspace(data, self.settings, warm, self.direct)
-            self.setups += 1
-        return ws.solve(data)
+        try:
+            ws = self._workspace
+            if ws is None or ws.shape != (data.n, data.n_faces, data.n_caps) or (
+                    ws.weights is not data.weights):
+                self._workspace = None
+                ws = OSQPWorkspace(data, self.settings, warm, self.direct)
+                self._workspace = ws
+                self.setups += 1
+            return ws.solve(data)
+        except osqp.OSQPException as exc:  # e.g. data beyond OSQP's infinity (1e30)
+            self._workspace = None
+            return Outcome(None, AllocationStatus.FAILED, 0,
+                           f"osqp: the solver refused the data (OSQPException {exc})")
 
     def reset(self) -> None:
         self._workspace = None

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 import qpsolvers
-from osqp import SolverStatus
+from osqp import OSQPException, SolverStatus
 from qpsolvers.exceptions import QPError
 
 from .base import Outcome
@@ -80,7 +80,7 @@ class QpsolversBackend:
                 warnings.simplefilter("ignore")
                 solution = qpsolvers.solve_problem(problem, solver=self.solver,
                                                    initvals=initvals, **self.keywords)
-        except QPError as exc:
+        except (QPError, OSQPException) as exc:  # OSQP's own escapes qpsolvers
             return Outcome(None, AllocationStatus.FAILED, 0,
                            f"qpsolvers/{self.solver}: {type(exc).__name__}: {exc}")
         status, detail = _status(self.solver, solution)

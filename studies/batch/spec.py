@@ -49,10 +49,11 @@ from typing import Any
 
 import numpy as np
 
-from allocation import AllocationError, make_allocator
+from allocation import make_allocator
 
 from ..errors import ScenarioError
 from ..files import read_text_file
+from ..loop.allocators import check_allocators  # noqa: F401  (re-exported)
 from ..loop.result import SimulationLog, summarize
 from ..loop.timer import STAGES
 from ..scenario.model import Scenario
@@ -378,26 +379,6 @@ def base_scenario(value: Any, folder: Path) -> Scenario:
         except ScenarioError as exc:
             raise ScenarioError(f"scenario.{exc.field}", exc.value, exc.reason) from exc
     raise ScenarioError("scenario", value, "must be a scenario file name or a table")
-
-
-def check_allocators(specs: Any, where: str = "allocators") -> tuple[str, ...]:
-    """A non-empty list of distinct allocator specs that construct; else ``ScenarioError``
-    naming ``allocators[i]``."""
-    if isinstance(specs, str) or not isinstance(specs, Sequence) or not specs:
-        raise ScenarioError(where, specs, "must be a non-empty list of allocator specs")
-    labels: dict[str, int] = {}
-    for i, spec in enumerate(specs):
-        if not isinstance(spec, str) or not spec.strip():
-            raise ScenarioError(f"{where}[{i}]", spec, "must be an allocator spec string")
-        try:
-            label = make_allocator(spec).label
-        except AllocationError as exc:
-            raise ScenarioError(f"{where}[{i}]", spec, str(exc)) from exc
-        if label in labels:
-            raise ScenarioError(f"{where}[{i}]", spec,
-                                f"is the same allocator as {where}[{labels[label]}] ({label})")
-        labels[label] = i
-    return tuple(specs)
 
 
 def _check_seeds(seeds: Any) -> tuple[int, ...]:

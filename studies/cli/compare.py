@@ -35,17 +35,15 @@ def register(sub) -> None:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from allocation import make_allocator
-
     from ..batch.manifest import build_manifest, write_manifest
+    from ..loop.allocators import check_allocators
     from ..loop.comparison import DEFAULT_ALLOCATORS, compare
     from .console import CompareProgress, compare_table
     from .figures import compare_figures
 
     scenario = load_scenario(args.scenario, args.set)
     specs = list(args.allocators or DEFAULT_ALLOCATORS)
-    for spec in specs:  # every spec is checked before the first simulation
-        make_allocator(spec)
+    check_allocators(specs, "--allocators")  # before the first simulation
     out = writable_folder(args.out)
     bar = CompareProgress(len(specs), not args.quiet)
     try:

@@ -20,6 +20,7 @@ import pandas as pd
 from ..errors import DivergenceError
 from ..files import write_csv
 from ..scenario.model import Scenario
+from .allocators import check_allocators
 from .closed_loop import simulate
 from .result import SimulationResult
 
@@ -68,7 +69,14 @@ def run_folder_name(index: int, label: str) -> str:
 
 def compare(scenario: Scenario, allocators: Sequence[str] = DEFAULT_ALLOCATORS,
             progress: Callable[[str, int, int], None] | None = None) -> Comparison:
-    """Run every allocator on ``scenario``; ``progress(label, done, total)`` per 1 %."""
+    """Run every allocator on ``scenario``; ``progress(label, done, total)`` per 1 %.
+
+    Raises
+    ------
+    ScenarioError
+        naming ``allocators[i]`` when a spec does not construct or repeats an allocator.
+    """
+    check_allocators(list(allocators))
     results: dict[str, SimulationResult] = {}
     for spec in allocators:
         callback = None if progress is None else (lambda d, t, s=spec: progress(s, d, t))

@@ -24,6 +24,7 @@ import tomli_w
 from ..errors import ScenarioError
 from ..files import read_text_file, write_text
 from . import layouts
+from .checks import check_run_size, check_tie_points
 from .params import Section, param
 
 PAPER_TIE_POINTS = ((2.0, 1.0, 0.2), (2.0, -1.0, 0.2), (-2.0, -1.0, 0.2), (-2.0, 1.0, 0.2))
@@ -35,7 +36,7 @@ BOX_INERTIA = (1.04, 4.04, 5.0)
 @dataclasses.dataclass(frozen=True)
 class LoadSection(Section):
     SECTION = "load"
-    mass: float = param(3.0, above=0.0, why="paper Section 7: m = 3 kg")
+    mass: float = param(3.0, above=0.0, max=1e6, why="paper Section 7: m = 3 kg")
     inertia: tuple[float, float, float] = param(
         (1.0, 2.0, 4.0), above=0.0,
         why="paper: J = diag(1, 2, 4); breaks the triangle inequality (NOTES 6), so the models "
@@ -276,6 +277,8 @@ class Scenario(Section):
         if self.simulation.duration < self.simulation.dt:
             raise ScenarioError("simulation.duration", self.simulation.duration,
                                 f"is shorter than one sample (dt = {self.simulation.dt})")
+        check_run_size(self)
+        check_tie_points(self)
 
     @property
     def n(self) -> int:

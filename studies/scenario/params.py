@@ -164,6 +164,8 @@ def _coerce(path: str, value: Any, tp: Any) -> Any:
             raise ScenarioError(path, value, "must be an integer")
         return int(value)
     if tp is float:
+        if isinstance(value, str | bytes):
+            raise ScenarioError(path, value, "must be a number, not a string")
         if isinstance(value, bool) or not isinstance(value, int | float):
             try:
                 value = float(value)
