@@ -60,7 +60,10 @@ from ..scenario.model import Scenario
 from .manifest import package_version
 
 TOP_LEVEL = ("name", "description", "scenario", "mode", "allocators", "seeds", "samples",
-             "random_seed", "metrics", "overrides", "grid", "random")
+             "random_seed", "metrics", "overrides", "grid", "random", "max_runs")
+MAX_RUNS = 10_000
+"""Batches larger than this are refused unless the spec (``max_runs``) or the caller raises
+the limit."""
 MODES = ("grid", "random")
 DEFAULT_METRICS = ("load_pos_rms", "load_att_rms", "rope_force_max", "quad_separation_min",
                    "solve_time_median")
@@ -160,6 +163,8 @@ class SweepSpec:
     description: str = ""
     source: dict[str, Any] = dataclasses.field(default_factory=dict, compare=False)
     """The TOML table as read (for the manifest); empty when built in Python."""
+    max_runs: int | None = None
+    """The most runs the sweep may make (default ``MAX_RUNS``); checked before any value."""
 
     def __post_init__(self) -> None:
         put = object.__setattr__
@@ -178,6 +183,9 @@ class SweepSpec:
         put(self, "random", tuple((f, _distribution(f, v)) for f, v in
                                   _pairs("random", self.random, _is_distribution_table)))
         self._check_mode_keys()
+        if all(isinstance(v, list | tuple) for _, v in self.grid):
+            check_size(self.count(), self.max_runs, "grid" if self.mode == "grid"
+                       else "samples")
         base = self.base
         for field, value in self.overrides:
             _check_field("overrides", field, value, base)
@@ -221,10 +229,13 @@ class SweepSpec:
 
     # -- constructors -----------------------------------------------------------------------
     @classmethod
-    def from_toml(cls, source: str | os.PathLike[str]) -> SweepSpec:
+    def from_toml(cls, source: str | os.PathLike[str], max_runs: int | None = None
+                  ) -> SweepSpec:
         """A spec file (a path; a scenario path in it is relative to the file) or TOML text
-        (relative to the working directory)."""
+        (relative to the working directory); ``max_runs`` replaces the spec's own."""
         data, folder, stem = read_spec(source, "sweep")
+        if max_runs is not None:
+            data = {**data, "max_runs": max_runs}
         return cls.from_dict(data, folder, stem)
 
     @classmethod
@@ -240,7 +251,7 @@ class SweepSpec:
         kwargs: dict[str, Any] = {"base": base_scenario(data.get("scenario"), Path(folder)),
                                   "source": dict(data),
                                   "name": data.get("name", default_name)}
-        for key in ("description", "mode", "samples", "random_seed"):
+        for key in ("description", "mode", "samples", "random_seed", "max_runs"):
             if key in data:
                 kwargs[key] = data[key]
         for key in ("allocators", "seeds", "metrics"):
@@ -274,6 +285,13 @@ class SweepSpec:
                            for _ in range(self.samples or 0)]
                    for field, dist in self.random}
         return [{f: columns[f][k] for f in columns} for k in range(self.samples or 0)]
+
+    def count(self) -> int:
+        """How many runs ``runs()`` makes (at most, for random samples that repeat a
+        point), without building them."""
+        points = (math.prod(len(v) for _, v in self.grid) if self.mode == "grid"
+                  else (self.samples or 0))
+        return points * len(self.seeds) * len(self.allocators)
 
     def runs(self, version: str | None = None) -> list[RunTask]:
         """Every run, each scenario built and validated (nothing runs before all pass)."""
@@ -315,6 +333,24 @@ class SweepSpec:
 
 
 # -- helpers -------------------------------------------------------------------------------
+def check_size(count: int, max_runs: int | None, what: str) -> None:
+    """Refuse a batch of ``count`` runs above ``max_runs`` (default ``MAX_RUNS``).
+
+    Raises
+    ------
+    ScenarioError
+        naming ``what`` (the spec's grid), the count and how to allow it.
+    """
+    if max_runs is not None and (isinstance(max_runs, bool) or not isinstance(max_runs, int)
+                                 or max_runs < 1):
+        raise ScenarioError("max_runs", max_runs, "must be an integer >= 1")
+    limit = MAX_RUNS if max_runs is None else max_runs
+    if count > limit:
+        raise ScenarioError(what, count, f"makes {count} runs, more than the limit of "
+                            f"{limit}; set max_runs = {count} in the spec (squadlift: "
+                            f"--max-runs {count}) to run them")
+
+
 FOLDER_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9 ._+-]*")
 """What a spec's ``name`` may be: one folder name under ``results/sweeps/`` (or
 ``results/failure/``), never a path, never empty."""

@@ -18,7 +18,9 @@ run's scenario validated before anything runs. The output folder:
   (``studies.batch.worker``);
 - ``figures/``: each metric of the spec against each swept parameter, per allocator.
 
-Resuming: runs with a marker are read, not recomputed (``force=True`` recomputes them all),
+The loop is ``studies.batch.runner.run_batch``, shared with the failure study. Resuming:
+runs whose marker verifies (its run id, parameters, numeric metrics and run files:
+``worker.verified_marker``) are read, not recomputed (``force=True`` recomputes them all),
 so running a sweep again after Ctrl-C or ``kill -9`` computes only what is missing. A run
 that raises is recorded as ``error`` (its traceback in ``runs/<id>/traceback.txt``) and the
 sweep goes on; a ``DivergenceError`` is ``diverged``, with the partial run's metrics. A
@@ -29,18 +31,16 @@ not started is cancelled, ``summary.csv`` is written with what finished, and
 Where runs execute (``studies.batch.executors``): ``jobs=1`` in this process; ``jobs=N`` in N local
 processes; ``dask="local"`` on a LocalCluster of ``jobs`` single-threaded workers; ``dask=
 "tcp://host:8786"`` (or a ``distributed.Client``) on a running cluster, whose workers must
-share the output folder. The same worker function (``sweep_worker.execute_run``) runs in
-every case and writes its run's files itself. Two sweeps must not share an output folder at
-the same time.
+share the output folder. The same worker function (``worker.execute_run``) runs in every
+case and writes its run's files itself. A second batch on a folder that one is using is
+refused (``store.FolderStore.lock``). More than ``spec.MAX_RUNS`` runs are refused unless
+``max_runs`` allows them.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import sys
-import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,14 +49,13 @@ from typing import Any
 import pandas as pd
 
 from ..errors import ScenarioError
-from ..files import write_csv
 from .executors import make_executor
-from .manifest import build_manifest, now, read_manifest, write_manifest
-from .spec import TIMING_METRICS, RunTask, SweepSpec, metric_names
-from .worker import MARKER, execute_run, failure_row, read_marker, split_finished
+from .manifest import read_manifest
+from .runner import REFRESH, Batch, announce, check_size, run_batch
+from .spec import TIMING_METRICS, SweepSpec, metric_names
+from .store import FolderStore
+from .worker import execute_run, failure_row
 
-REFRESH = 1.0
-"""Seconds between two refreshes of ``summary.csv`` while runs complete."""
 SUMMARY = "summary.csv"
 
 __all__ = ["REFRESH", "SUMMARY", "TIMING_METRICS", "SweepResult", "SweepSpec",
@@ -106,65 +105,49 @@ def _messages(column: pd.Series) -> list[str]:
 
 def run_sweep(spec: SweepSpec | str | os.PathLike[str], out: str | os.PathLike[str], *,
               dask: Any = None, jobs: int = 1, force: bool = False, progress: bool = True,
-              figures: bool = True) -> SweepResult:
+              figures: bool = True, max_runs: int | None = None) -> SweepResult:
     """Run (or resume) the sweep ``spec`` into ``out``; see the module docstring.
 
     ``spec``: a ``SweepSpec`` or a spec file; ``dask``: ``None``, ``"local"``, a scheduler
     address or a ``distributed.Client``; ``jobs``: worker processes (``dask=None`` or
     ``"local"``; 1 = serial in-process); ``force``: recompute complete runs; ``progress``: a
-    tqdm bar on stderr (shown after one second); ``figures``: draw ``figures/`` at the end.
+    tqdm bar on stderr (shown after one second); ``figures``: draw ``figures/`` at the end;
+    ``max_runs``: the most runs it may make (default ``runner.MAX_RUNS``).
+
+    Raises
+    ------
+    ScenarioError
+        for a bad spec, more runs than ``max_runs``, or a folder another batch holds.
     """
     if not isinstance(spec, SweepSpec):
-        spec = SweepSpec.from_toml(Path(spec))
+        spec = SweepSpec.from_toml(Path(spec), max_runs=max_runs)
     executor = make_executor(dask, jobs)  # validates jobs / dask before anything runs
+    count = spec.count()
+    check_size(count, spec.max_runs if max_runs is None else max_runs,
+               "grid" if spec.mode == "grid" else "samples")
+    duration = dict(spec.overrides).get("simulation.duration",
+                                              spec.base.simulation.duration)
+    announce(spec.name, count, duration, progress and count > 100)
     tasks = spec.runs()
     out = Path(out)
-    runs_dir = out / "runs"
     parameters = list(spec.parameters)
-    rows, todo = split_finished(tasks, runs_dir, force)
-    manifest = build_manifest(
-        "sweep", spec=spec.to_dict(), parameters=parameters, metrics=list(spec.metrics),
-        executor=executor.description, force=force, total=len(tasks),
-        runs=[{"run_id": t.run_id, "allocator": t.allocator,
-               "allocator_label": t.allocator_label, "seed": t.seed, "params": dict(t.params)}
-              for t in tasks])
-    writer = _SummaryWriter(out / SUMMARY, tasks, parameters)
-    computed = failed = 0
-    bar = _progress_bar(len(todo), spec.name, progress)
-    try:
-        # connect (or start the cluster) before writing anything; nothing to do, no cluster
-        with executor if todo else contextlib.nullcontext():
-            write_manifest(out, manifest)
-            for task in todo if force else ():
-                (runs_dir / task.run_id / MARKER).unlink(missing_ok=True)
-            writer.write(rows)
-            done = executor.map_unordered(execute_run, todo, str(runs_dir)) if todo else ()
-            for task, row, exc in done:
-                if exc is not None or not isinstance(row, dict):
-                    row = failure_row(task, exc or RuntimeError("the worker returned no row"))
-                rows[task.run_id] = row
-                computed += 1
-                failed += row.get("status") != "ok"
-                writer.maybe_write(rows)
-                bar.update(1)
-                if failed:
-                    bar.set_postfix(failed=failed, refresh=False)
-    except KeyboardInterrupt:
-        for task in todo:  # runs that finished while the parent was being interrupted
-            if task.run_id not in rows and (row := read_marker(runs_dir / task.run_id)):
-                rows[task.run_id] = row
-        writer.write(rows)
-        _finish(out, manifest, computed, len(tasks) - len(todo), failed, interrupted=True)
-        raise
-    finally:
-        bar.close()
-    summary = writer.write(rows)
+    batch = Batch(
+        kind="sweep", name=spec.name, tasks=tasks, work=execute_run,
+        table=lambda rows: summary_frame(rows, parameters), table_file=SUMMARY,
+        error_row=failure_row, failed=lambda row: row.get("status") != "ok",
+        manifest={"spec": spec.to_dict(), "parameters": parameters,
+                  "metrics": list(spec.metrics),
+                  "runs": [{"run_id": t.run_id, "allocator": t.allocator,
+                            "allocator_label": t.allocator_label, "seed": t.seed,
+                            "params": dict(t.params)} for t in tasks]})
+    result = run_batch(batch, FolderStore(out, metric_names()), executor, force=force,
+                       progress=progress)
+    summary = result.table
     if figures and len(summary):
         from ..plots.sweep import write_sweep_figures
 
         write_sweep_figures(out / "figures", summary, parameters, spec.metrics)
-    _finish(out, manifest, computed, len(tasks) - len(todo), failed, interrupted=False)
-    return SweepResult(summary, out, computed, len(tasks) - len(todo), failed)
+    return SweepResult(summary, out, result.computed, result.skipped, result.failed)
 
 
 def sweep_folder_figures(folder: str | os.PathLike[str]) -> list[Path]:
@@ -182,34 +165,3 @@ def sweep_folder_figures(folder: str | os.PathLike[str]) -> list[Path]:
         parameters = cols[cols.index("seed") + 1:cols.index("status")]
     metrics = manifest.get("metrics") or list(SweepSpec().metrics)
     return write_sweep_figures(src / "figures", summary, parameters, metrics)
-
-
-class _SummaryWriter:
-    """Writes ``summary.csv`` in the spec's run order (finished runs only), throttled."""
-
-    def __init__(self, path: Path, tasks: list[RunTask], parameters: list[str]):
-        self.path, self.order, self.parameters = path, [t.run_id for t in tasks], parameters
-        self.last = -math.inf
-
-    def write(self, rows: dict[str, dict[str, Any]]) -> pd.DataFrame:
-        frame = summary_frame((rows[r] for r in self.order if r in rows), self.parameters)
-        write_csv(self.path, frame)
-        self.last = time.monotonic()
-        return frame
-
-    def maybe_write(self, rows: dict[str, dict[str, Any]]) -> None:
-        if time.monotonic() - self.last >= REFRESH:
-            self.write(rows)
-
-
-def _progress_bar(total: int, name: str, enabled: bool) -> Any:
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=name, unit="run", file=sys.stderr, disable=not enabled,
-                delay=1.0, dynamic_ncols=True)
-
-
-def _finish(out: Path, manifest: dict[str, Any], computed: int, skipped: int, failed: int,
-            interrupted: bool) -> None:
-    write_manifest(out, {**manifest, "finished": now(), "interrupted": interrupted,
-                         "computed": computed, "skipped": skipped, "failed": failed})

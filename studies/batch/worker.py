@@ -16,6 +16,7 @@ import json
 import math
 import os
 import traceback
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -77,6 +78,77 @@ def read_marker(folder: str | os.PathLike[str]) -> dict[str, Any] | None:
     if not isinstance(row, dict) or row.get("status") not in STATUSES:
         return None
     return {k: (math.nan if v is None else v) for k, v in row.items()}
+
+
+def verified_marker(task: RunTask, folder: str | os.PathLike[str],
+                    metrics: Sequence[str] | None = None) -> dict[str, Any] | None:
+    """The row of ``folder``'s marker when it is ``task``'s finished run, else ``None`` (the
+    run is computed again). It must name ``task.run_id``, carry ``task``'s parameters
+    (allocator, seed, swept values) exactly, hold a number or null for every metric (of
+    ``metrics``, default ``metric_names()``), and its run files must be there: for ``ok``
+    and ``diverged`` a non-empty ``timeseries.csv`` and a ``summary.json`` whose metrics
+    are the marker's; for ``error`` the ``traceback.txt`` (or, when the run never built a
+    scenario, ``scenario.toml``)."""
+    folder = Path(folder)
+    row = read_marker(folder)
+    if row is None or row.get("run_id") != task.run_id:
+        return None
+    for key, value in _plain_json(task.row()).items():
+        if not _same(row.get(key), value):
+            return None
+    names = metric_names() if metrics is None else metrics
+    for name in names:
+        value = row.get(name, math.nan)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return None
+    if row["status"] == "error":
+        ok = any(_non_empty(folder / name) for name in (TRACEBACK, "scenario.toml"))
+        return row if ok else None
+    if not _non_empty(folder / "timeseries.csv"):
+        return None
+    try:
+        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(summary, dict):
+        return None
+    for name in names:
+        saved = summary.get(name)
+        if not _same(row.get(name), math.nan if saved is None else saved):
+            return None
+    return row
+
+
+def _plain_json(values: dict[str, Any]) -> dict[str, Any]:
+    """``values`` as a marker holds them after its JSON round trip (tuples as lists, NaN as
+    null, read back as NaN)."""
+    text = json.dumps(_nan_to_none(values))
+    return {k: (math.nan if v is None else v) for k, v in json.loads(text).items()}
+
+
+def _nan_to_none(value: Any) -> Any:
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _nan_to_none(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_nan_to_none(v) for v in value]
+    return value
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return type(a) is type(b) and a == b or (
+        isinstance(a, int | float) and isinstance(b, int | float)
+        and not isinstance(a, bool) and not isinstance(b, bool) and a == b)
+
+
+def _non_empty(path: Path) -> bool:
+    try:
+        return path.stat().st_size > 0
+    except OSError:
+        return False
 
 
 def failure_row(task: RunTask, exc: BaseException) -> dict[str, Any]:

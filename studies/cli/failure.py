@@ -10,7 +10,14 @@ import argparse
 from pathlib import Path
 
 from .animate import animate_folders, animate_option, batch_runs
-from .options import EXIT_CODES, FORMATTER, jobs, parallel_options, quiet_options
+from .options import (
+    EXIT_CODES,
+    FORMATTER,
+    batch_options,
+    jobs,
+    parallel_options,
+    quiet_options,
+)
 
 TABLE = (("allocator", "allocator"), ("ropes", "rope out"), ("kind", "kind"),
          ("failure_time", "at s"), ("detection_delay", "delay s"), ("rope_model", "rope"),
@@ -24,7 +31,8 @@ TABLE = (("allocator", "allocator"), ("ropes", "rope out"), ("kind", "kind"),
 def register(sub) -> None:
     """Add ``failure`` to ``sub`` (the ``add_subparsers()`` of the ``squadlift`` parser)."""
     fail = sub.add_parser(
-        "failure", parents=[quiet_options(), parallel_options()], formatter_class=FORMATTER,
+        "failure", parents=[quiet_options(), parallel_options(), batch_options()],
+        formatter_class=FORMATTER,
         epilog=EXIT_CODES,
         help="agents fail mid-maneuver: does the load recover? (resumable, parallel)",
         description="Run the failure study of SPEC.toml (see studies/failure/study.py and "
@@ -37,7 +45,6 @@ def register(sub) -> None:
     fail.add_argument("spec", metavar="SPEC.toml", help="the failure-study spec")
     fail.add_argument("--out", default=None, metavar="DIR",
                       help="output folder (default: results/failure/<spec name>)")
-    fail.add_argument("--force", action="store_true", help="recompute every run")
     fail.add_argument("--no-figures", action="store_true", help="write the tables only")
     animate_option(fail)
     fail.set_defaults(handler=cmd_failure)
@@ -50,6 +57,7 @@ def cmd_failure(args: argparse.Namespace) -> int:
     spec = FailureSpec.from_toml(Path(args.spec))
     out = Path(args.out) if args.out else Path("results") / "failure" / spec.name
     result = run_failure_study(spec, out, dask=args.dask, jobs=jobs(args), force=args.force,
+                               max_runs=args.max_runs,
                                progress=not args.quiet, figures=not args.no_figures)
     frame = result.table
     if args.animate:

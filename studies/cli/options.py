@@ -61,6 +61,17 @@ def parallel_options() -> argparse.ArgumentParser:
     return parent
 
 
+def batch_options() -> argparse.ArgumentParser:
+    """``--force`` and ``--max-runs N`` of the resumable batches (sweep, failure)."""
+    parent = argparse.ArgumentParser(add_help=False)
+    parent.add_argument("--force", action="store_true",
+                        help="recompute every run, complete or not")
+    parent.add_argument("--max-runs", type=int, default=None, metavar="N",
+                        help="allow up to N runs (default: refuse more than "
+                             "studies.batch.runner.MAX_RUNS)")
+    return parent
+
+
 def jobs(args: argparse.Namespace) -> int:
     """``--jobs``, or ``DEFAULT_JOBS`` when it was not given."""
     return DEFAULT_JOBS if args.jobs is None else args.jobs

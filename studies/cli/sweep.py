@@ -6,13 +6,21 @@ import argparse
 from pathlib import Path
 
 from .animate import animate_folders, animate_option, batch_runs
-from .options import EXIT_CODES, FORMATTER, jobs, parallel_options, quiet_options
+from .options import (
+    EXIT_CODES,
+    FORMATTER,
+    batch_options,
+    jobs,
+    parallel_options,
+    quiet_options,
+)
 
 
 def register(sub) -> None:
     """Add ``sweep`` to ``sub`` (the ``add_subparsers()`` of the ``squadlift`` parser)."""
     swp = sub.add_parser(
-        "sweep", parents=[quiet_options(), parallel_options()], formatter_class=FORMATTER,
+        "sweep", parents=[quiet_options(), parallel_options(), batch_options()],
+        formatter_class=FORMATTER,
         epilog=EXIT_CODES, help="many runs from a sweep spec, resumable, in parallel",
         description="Run the sweep of SPEC.toml (see studies.batch.spec and "
         "examples/gust_sweep.toml): manifest.json, summary.csv (one row per run), "
@@ -21,8 +29,6 @@ def register(sub) -> None:
     swp.add_argument("spec", metavar="SPEC.toml", help="the sweep spec file")
     swp.add_argument("--out", default=None, metavar="DIR",
                      help="output folder (default: results/sweeps/<spec name>)")
-    swp.add_argument("--force", action="store_true",
-                     help="recompute every run, complete or not")
     animate_option(swp)
     swp.set_defaults(handler=cmd_sweep)
 
@@ -32,10 +38,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from ..batch.sweep import run_sweep
     from .console import table
 
-    spec = SweepSpec.from_toml(Path(args.spec))
+    spec = SweepSpec.from_toml(Path(args.spec), max_runs=args.max_runs)
     out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
     result = run_sweep(spec, out, dask=args.dask, jobs=jobs(args), force=args.force,
-                       progress=not args.quiet)
+                       max_runs=args.max_runs, progress=not args.quiet)
     summary = result.summary
     if args.animate:
         animate_folders(batch_runs(out), args.quiet)

@@ -73,7 +73,6 @@ import dataclasses
 import itertools
 import math
 import os
-import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -82,18 +81,20 @@ import numpy as np
 import pandas as pd
 
 from ..batch.executors import make_executor
-from ..batch.manifest import build_manifest, now, write_manifest
+from ..batch.runner import Batch, announce, check_size, run_batch
 from ..batch.spec import (
     RunTask,
     base_scenario,
     check_allocators,
     check_folder_name,
+    metric_names,
     read_spec,
     run_id,
 )
-from ..batch.worker import execute_run, failure_row, split_finished
+from ..batch.store import FolderStore
+from ..batch.worker import execute_run, failure_row
 from ..errors import ScenarioError
-from ..files import write_csv, write_json
+from ..files import write_json
 from ..scenario.model import FailureEvent, Scenario
 from .survivability_map import agents_label, check_failure_sets
 
@@ -337,6 +338,11 @@ class FailureSpec:
         return cls(**kwargs)
 
     # -- the runs ---------------------------------------------------------------------------
+    def count(self) -> int:
+        """How many runs ``runs()`` makes, without building them."""
+        return math.prod(len(v) for v in (self.agents, self.times, self.delays, self.kinds,
+                                          self.ropes, self.force_limits, self.allocators))
+
     def runs(self, version: str | None = None) -> list[RunTask]:
         """Every run, in order: allocator innermost, then force limit, rope model, kind,
         delay, time, failed agents (so each condition's allocators are adjacent)."""
@@ -665,73 +671,52 @@ def load_failure_table(folder: str | os.PathLike[str]) -> pd.DataFrame:
 
 def run_failure_study(spec: FailureSpec | str | os.PathLike[str], out: str | os.PathLike[str],
                       *, dask: Any = None, jobs: int = 1, force: bool = False,
-                      progress: bool = True, figures: bool = True) -> FailureResult:
+                      progress: bool = True, figures: bool = True,
+                      max_runs: int | None = None) -> FailureResult:
     """Run (or resume) the failure study ``spec`` into ``out``; see the module docstring.
 
     ``dask``, ``jobs``: where runs execute (``studies.batch.executors.make_executor``); ``force``:
     recompute complete runs; ``progress``: a tqdm bar on stderr; ``figures``: draw
-    ``figures/`` at the end (``studies.plots.failure.write_failure_figures``).
+    ``figures/`` at the end (``studies.plots.failure.write_failure_figures``); ``max_runs``:
+    the most runs it may make (default ``studies.batch.runner.MAX_RUNS``).
+
+    Raises
+    ------
+    ScenarioError
+        for a bad spec, more runs than ``max_runs``, or a folder another batch holds.
     """
     if not isinstance(spec, FailureSpec):
         spec = FailureSpec.from_toml(Path(spec))
     executor = make_executor(dask, jobs)
+    count = spec.count()
+    check_size(count, max_runs, "runs")
+    duration = dict(spec.overrides).get("simulation.duration",
+                                              spec.base.simulation.duration)
+    announce(spec.name, count, duration, progress and count > 100)
     tasks = spec.runs()
     out = Path(out)
     runs_dir = out / "runs"
     settings = spec.recovery
-    rows, todo = split_finished(tasks, runs_dir, force)
-    for task_id, row in rows.items():
-        task = next(t for t in tasks if t.run_id == task_id)
-        rows[task_id] = {**row, **run_metrics(runs_dir / task_id, task, settings, row)}
-    manifest = build_manifest(
-        "failure", spec=spec.to_dict(), executor=executor.description or str(dask),
-        force=force, total=len(tasks),
-        runs=[{"run_id": t.run_id, "allocator": t.allocator,
-               "allocator_label": t.allocator_label, "params": dict(t.params)} for t in tasks])
-    write_manifest(out, manifest)
-    computed = failed = 0
-    bar = _progress_bar(len(todo), spec.name, progress)
-
-    def table() -> pd.DataFrame:
-        frame = failure_table(rows[t.run_id] for t in tasks if t.run_id in rows)
-        write_csv(out / CSV, frame)
-        return frame
-
-    table()
-    try:
-        with executor:
-            for task, row, exc in executor.map_unordered(execute_failure_run, todo,
-                                                         str(runs_dir), settings):
-                if exc is not None or not isinstance(row, dict):
-                    row = {**failure_row(task, exc or RuntimeError("no row")),
-                           "outcome": "error", "recovered": False, "diverged": False}
-                rows[task.run_id] = row
-                computed += 1
-                failed += row.get("status") == "error"
-                bar.update(1)
-    except KeyboardInterrupt:
-        table()
-        write_manifest(out, {**manifest, "finished": now(), "interrupted": True,
-                             "computed": computed})
-        raise
-    finally:
-        bar.close()
-    frame = table()
+    batch = Batch(
+        kind="failure", name=spec.name, tasks=tasks, work=execute_failure_run,
+        args=(settings,), table=failure_table, table_file=CSV,
+        error_row=lambda task, exc: {**failure_row(task, exc), "outcome": "error",
+                                     "recovered": False, "diverged": False},
+        failed=lambda row: row.get("status") == "error",
+        resumed=lambda task, row: {**row, **run_metrics(runs_dir / task.run_id, task,
+                                                        settings, row)},
+        manifest={"spec": spec.to_dict(),
+                  "runs": [{"run_id": t.run_id, "allocator": t.allocator,
+                            "allocator_label": t.allocator_label, "params": dict(t.params)}
+                           for t in tasks]})
+    result = run_batch(batch, FolderStore(out, metric_names()), executor, force=force,
+                       progress=progress)
+    frame = result.table
     if figures and len(frame):
         from ..plots.failure import write_failure_figures
 
         write_failure_figures(out / "figures", frame, runs_dir)
-    write_manifest(out, {**manifest, "finished": now(), "interrupted": False,
-                         "computed": computed, "skipped": len(tasks) - len(todo),
-                         "failed": failed})
-    return FailureResult(frame, out, computed, len(tasks) - len(todo), failed)
-
-
-def _progress_bar(total: int, name: str, enabled: bool) -> Any:
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=name, unit="run", file=sys.stderr, disable=not enabled,
-                delay=1.0, dynamic_ncols=True)
+    return FailureResult(frame, out, result.computed, result.skipped, result.failed)
 
 
 __all__ = ["CSV", "FAILURE_COLUMNS", "KINDS", "MIN_FLOOR", "FailureResult", "FailureSpec",
