@@ -111,7 +111,7 @@ class SLSQPDriver:
         if self.direct:
             try:
                 return self._run_direct(program, x0, lower, upper, ftol, max_iterations)
-            except TypeError:  # pragma: no cover - the private signature changed
+            except TypeError:  # the private signature changed (a test forces it)
                 self.direct = False
         return self._run_public(program, x0, lower, upper, ftol, max_iterations)
 
