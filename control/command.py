@@ -28,6 +28,8 @@ from dynamics.errors import ModelError
 from dynamics.rotations import E3, cross_rows, world_rate_map
 from dynamics.validation import finite_array, non_negative, positive
 
+from .transition import blend, transition_durations
+
 DEFAULT_SLACK_FORCE = 1e-3
 """N. Below this a rope's direction is meaningless: working tensions are ~10 N, solver noise
 ~1e-8 N, so a milli-newton separates "slack" from "pulling" with room on both sides."""
@@ -226,6 +228,12 @@ class CommandGenerator:
         self.slack_force = non_negative("slack_force", slack_force)
         self.filter = CommandFilter(spec.frequency, spec.damping, dt, (n, 3))
         self._directions = np.tile(E3, (n, 1))
+        self.dt = float(dt)
+        self._pending: tuple[np.ndarray, float] | None = None
+        self._start = np.zeros((n, 3))
+        self._durations = np.ones(n)
+        self._elapsed = np.inf
+        self._last = np.zeros((n, 3))
 
     @property
     def directions(self) -> np.ndarray:
@@ -252,7 +260,42 @@ class CommandGenerator:
     def update(self, load_position: np.ndarray, load_rotation: np.ndarray,
                forces: np.ndarray) -> FilteredCommand:
         """Filtered references and their derivatives at this sample, each ``(n, 3)``."""
-        return self.filter.update(self.references(load_position, load_rotation, forces))
+        return self.fly(self.references(load_position, load_rotation, forces))
+
+    def begin_transition(self, budget: np.ndarray, min_duration: float) -> None:
+        """From the next ``fly`` on, move each reference from where it is to its new (16)
+        point on a minimum-jerk path (``control.transition``) within ``budget`` ``(n,)``
+        (m/s^2, > 0), lasting at least ``min_duration`` (s)."""
+        budget = np.asarray(budget, dtype=float)
+        n = self.tie_points.shape[0]
+        if budget.shape != (n,) or not np.all(budget > 0):
+            raise ModelError("transition.budget", budget, f"must be {n} values > 0")
+        self._pending = (budget.copy(), non_negative("transition.min_duration", min_duration))
+
+    @property
+    def transition_active(self) -> bool:
+        """Whether the last ``fly`` flew a transition."""
+        return bool(self._elapsed <= self._durations.max())
+
+    def fly(self, points: np.ndarray) -> FilteredCommand:
+        """The filter's outputs for raw (16) ``points`` ``(n, 3)``, through a failure
+        transition when one is under way; advances one sample."""
+        if self._pending is not None:
+            budget, shortest = self._pending
+            self._pending = None
+            self._start = self._last.copy()
+            gap = points - self._start
+            self._durations = transition_durations(np.sqrt(np.einsum("ij,ij->i", gap, gap)),
+                                                   budget, max(shortest, self.dt))
+            self._elapsed = 0.0
+            self.filter.reset(points)
+        out = self.filter.update(points)
+        if self._elapsed <= self._durations.max():
+            out = FilteredCommand(*blend(self._start, out.value, out.rate, out.acceleration,
+                                         self._elapsed, self._durations))
+            self._elapsed += self.dt
+        self._last = out.value
+        return out
 
     # -- the generator interface the closed loop calls (shared with the load-frame one) -----
     def start(self, load: np.ndarray, rotation: np.ndarray, forces: np.ndarray,
@@ -273,6 +316,8 @@ class CommandGenerator:
         velocities = xi_dot + cross_rows(omega, points - xi)
         points = points - self.filter.spec.lag * velocities
         self.filter.reset(points, velocities)
+        self._last = points.copy()
+        self._pending, self._elapsed = None, np.inf
         return points, velocities
 
     def sample(self, load: np.ndarray, rotation: np.ndarray, v_position: np.ndarray,
@@ -288,5 +333,5 @@ class CommandGenerator:
         """
         self.lengths[:] = lengths
         points = self.references(load[0:3], rotation, forces)  # (16)
-        return self.filter.update(points), points
+        return self.fly(points), points
 

@@ -32,6 +32,7 @@ from dynamics.rotations import E3, cross_rows, world_rate_map, world_rate_map_do
 from dynamics.validation import finite_array, non_negative
 
 from .command import CommandFilter, FilteredCommand, FilterSpec
+from .transition import blend, transition_durations
 
 _E3_CROSS_T = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
 """``v @ _E3_CROSS_T = e3 x v`` row by row."""
@@ -47,6 +48,13 @@ DEFAULT_BLEND_FORCE = 1.0
 """N: forces well below this barely turn a rope's direction (working tensions are ~8 N)."""
 
 
+def _hold_weight(magnitude: np.ndarray, slack_force: float) -> np.ndarray:
+    """The previous direction's weight in the blend: ``s`` for ``|F| >= s``, ``s (s / |F|)^2``
+    below (capped), ``(n,)``."""
+    ratio = slack_force / np.maximum(magnitude, 1e-6 * max(slack_force, 1e-300))
+    return slack_force * np.maximum(ratio * ratio, 1.0)
+
+
 def heading(yaw: float) -> np.ndarray:
     """``Rz(yaw)`` ``(3, 3)``: world axes turned by the load's yaw."""
     c, s = math.cos(yaw), math.sin(yaw)
@@ -55,15 +63,44 @@ def heading(yaw: float) -> np.ndarray:
 
 class LoadFrameCommandGenerator:
     """C of Figure 2 for ``tie_points`` ``(n, 3)`` (body frame); ``spec`` filters the
-    heading-frame rope vectors at sample time ``dt``. Call ``reset`` before ``update``."""
+    heading-frame rope vectors at sample time ``dt``; ``slack_force`` and ``hold_slack`` as
+    in ``rope_vectors``. Call ``reset`` before ``update``."""
 
     def __init__(self, tie_points: np.ndarray, spec: FilterSpec, dt: float,
-                 slack_force: float = DEFAULT_BLEND_FORCE):
+                 slack_force: float = DEFAULT_BLEND_FORCE, hold_slack: bool = True):
         self.tie_points = finite_array("tie_points", tie_points, (None, 3)).copy()
         self.n = self.tie_points.shape[0]
         self.slack_force = non_negative("slack_force", slack_force)
+        self.hold_slack = bool(hold_slack)
         self.filter = CommandFilter(spec.frequency, spec.damping, dt, (self.n, 3))
         self._directions = np.tile(E3, (self.n, 1))  # heading frame, unit
+        self.dt = float(dt)
+        self._pending: tuple[np.ndarray, float] | None = None
+        self._start = np.zeros((self.n, 3))  # heading frame, where the transition began
+        self._durations = np.ones(self.n)
+        self._elapsed = np.inf  # no transition under way
+        self._last = np.zeros((self.n, 3))  # the rope vectors flown at the last sample
+
+    # -- failure transitions (control.transition) ------------------------------------------
+    def begin_transition(self, budget: np.ndarray, min_duration: float) -> None:
+        """From the next ``update`` on, move each reference from where it is to its new
+        anchor on a minimum-jerk path (``control.transition``) whose duration keeps its
+        acceleration within ``budget`` ``(n,)`` (m/s^2, > 0), and lasts at least
+        ``min_duration`` (s). A transition under way restarts from where it has got to."""
+        budget = np.asarray(budget, dtype=float)
+        if budget.shape != (self.n,) or not np.all(budget > 0):
+            raise ModelError("transition.budget", budget, f"must be {self.n} values > 0")
+        self._pending = (budget.copy(), non_negative("transition.min_duration", min_duration))
+
+    @property
+    def transition_active(self) -> bool:
+        """Whether the last ``update`` flew a transition."""
+        return bool(self._elapsed <= self._durations.max())
+
+    @property
+    def transition_durations(self) -> np.ndarray:
+        """Each reference's duration (s) ``(n,)`` of the last transition (a copy)."""
+        return self._durations.copy()
 
     def rope_vectors(self, yaw: float, forces: np.ndarray, lengths: np.ndarray) -> np.ndarray:
         """Heading-frame rope vectors ``h_i = l_i d_i`` ``(n, 3)``.
@@ -72,9 +109,20 @@ class LoadFrameCommandGenerator:
         ``d_i = (H^T F_i + s d_i_prev) / |...|`` with ``s = slack_force``: for a rope pulling
         well above ``s`` it is ``F_i / |F_i|`` within a sample (and exactly so in steady
         flight), while a rope near slack, whose force direction means nothing, keeps its
-        previous direction instead of swinging the quad-rotor 20 m across the sky.
+        previous direction instead of swinging the quad-rotor 20 m across the sky. With
+        ``hold_slack``, below ``s`` the previous direction's weight grows as
+        ``s (s / |F_i|)^2``, so that a rope
+        left slack for seconds (a carrier the allocation no longer needs) holds its
+        direction: with a fixed weight the blend would turn it, sample by sample, onto the
+        direction of the solver's residual force.
         """
-        blended = forces @ heading(yaw) + self.slack_force * self._directions
+        local = forces @ heading(yaw)
+        if self.hold_slack:
+            weight = _hold_weight(np.sqrt(np.einsum("ij,ij->i", local, local)),
+                                  self.slack_force)
+            blended = local + weight[:, None] * self._directions
+        else:
+            blended = local + self.slack_force * self._directions
         mags = np.sqrt(np.einsum("ij,ij->i", blended, blended))
         ok = mags > 1e-12
         self._directions = np.where(ok[:, None], blended / np.where(ok, mags, 1.0)[:, None],
@@ -93,6 +141,8 @@ class LoadFrameCommandGenerator:
         self._directions = np.where(taut[:, None], local / np.where(taut, mags, 1.0)[:, None],
                                     E3)
         self.filter.reset(np.asarray(lengths, dtype=float)[:, None] * self._directions)
+        self._last = self.filter.value
+        self._pending, self._elapsed = None, np.inf
 
     def points(self, position: np.ndarray, rotation: np.ndarray, yaw: float,
                vectors: np.ndarray) -> np.ndarray:
@@ -113,8 +163,30 @@ class LoadFrameCommandGenerator:
         """
         yaw = math.atan2(rotation[1, 0], rotation[0, 0])
         head = heading(yaw)
+        if self._pending is not None:
+            # the transition carries the whole swing: start the blend of directions on the
+            # new forces' own directions (taut ropes), so the anchor does not creep after it
+            local = forces @ head
+            mags = np.sqrt(np.einsum("ij,ij->i", local, local))
+            taut = mags > max(self.slack_force, 1e-12)
+            self._directions = np.where(taut[:, None],
+                                        local / np.where(taut, mags, 1.0)[:, None],
+                                        self._directions)
         raw = self.rope_vectors(yaw, forces, lengths)
+        if self._pending is not None:
+            budget, shortest = self._pending
+            self._pending = None
+            self._start = self._last.copy()
+            distance = np.sqrt(np.einsum("ij,ij->i", raw - self._start, raw - self._start))
+            self._durations = transition_durations(distance, budget, max(shortest, self.dt))
+            self._elapsed = 0.0
+            self.filter.reset(raw)  # the anchor itself; the blend carries the move
         h = self.filter.update(raw)
+        if self._elapsed <= self._durations.max():
+            h = FilteredCommand(*blend(self._start, h.value, h.rate, h.acceleration,
+                                       self._elapsed, self._durations))
+            self._elapsed += self.dt
+        self._last = h.value
         arm = self.tie_points @ rotation.T  # R p (n, 3)
         rope = h.value @ head.T  # H h_f
         rope_rate = h.rate @ head.T  # H h_f'

@@ -31,10 +31,11 @@ resolved with priorities thrust > roll/pitch > yaw (``torque_scale``), not by cl
 rotor on its own, which at these rotor sizes would throw away the lift or the tilt for a
 yaw demand (the yaw authority ``D_o / B_o u`` is ~0.7 N m).
 
-The thrust envelope: a thrust vector with ``Phi_z`` below ``min_lift_fraction m_q g`` (in
-particular ``Phi_z <= 0``: the quad-rotor would have to flip) gets ``Phi_z`` raised to that
-floor, and one tilted more than ``max_tilt`` from the vertical gets its horizontal part
-scaled down; both are reported per sample (``QuadCommand.envelope_clamped``) and counted
+The thrust envelope (``control.envelope.limit_thrust``): Phi is clamped, vertical before
+horizontal, into ``Phi_z >= min_lift_fraction m_q g`` (``Phi_z <= 0`` would mean flipping),
+``|Phi| <= max_thrust`` (the rotors' total thrust, when given) and a tilt of at most
+``max_tilt`` from the vertical, which bounds the commanded acceleration; where it acted is
+reported per sample (``QuadCommand.envelope_clamped``) and counted
 (``QuadController.envelope_count``).
 """
 
@@ -53,6 +54,7 @@ from dynamics.validation import finite_array, positive
 
 from .adaptive import AdaptiveBank, AdaptiveElement, AdaptiveParams
 from .command import CommandFilter, FilteredCommand, FilterSpec
+from .envelope import limit_thrust, slew_limit
 from .load import gain_vector
 
 _TWO_PI = 2.0 * math.pi
@@ -82,18 +84,33 @@ class ThrustEnvelope:
     - ``max_tilt``: largest angle (rad) between Phi and the vertical. pi/3 (60 deg) keeps the
       Euler angles far from gimbal lock and needs at most twice the hover thrust to hold
       altitude (the Section 7 quad-rotors hover at ~27 N of ~80 N).
+    - ``max_thrust``: largest ``|Phi|`` (N), the rotors' total thrust ``4 B_o w_max^2``;
+      ``inf`` leaves the magnitude to the rotor saturation.
+    - ``max_tilt_rate``: largest rate (rad/s) of the roll and pitch commands
+      (``control.envelope.slew_limit``) once ``QuadController.limit_tilt_rate`` engages it;
+      ``inf`` for none.
     """
 
     min_lift_fraction: float = 0.1
     max_tilt: float = math.pi / 3.0
+    max_thrust: float = math.inf
+    max_tilt_rate: float = math.inf
 
     def __post_init__(self) -> None:
         frac = positive("envelope.min_lift_fraction", self.min_lift_fraction)
         tilt = positive("envelope.max_tilt", self.max_tilt)
         if tilt >= 0.5 * math.pi:
             raise ModelError("envelope.max_tilt", self.max_tilt, "must be < pi/2")
+        top = float(self.max_thrust)
+        if not top > 0.0:
+            raise ModelError("envelope.max_thrust", self.max_thrust, "must be > 0")
         object.__setattr__(self, "min_lift_fraction", frac)
         object.__setattr__(self, "max_tilt", tilt)
+        object.__setattr__(self, "max_thrust", top)
+        rate = float(self.max_tilt_rate)
+        if not rate > 0.0:
+            raise ModelError("envelope.max_tilt_rate", self.max_tilt_rate, "must be > 0")
+        object.__setattr__(self, "max_tilt_rate", rate)
 
 
 DEFAULT_ATTITUDE_FILTER = FilterSpec(frequency=25.0, damping=1.0)
@@ -238,6 +255,9 @@ class QuadController:
         self._trig = np.empty((2, self.n, 3))
         self._kp_xi, self._kd_xi = gains.kp_position.copy(), gains.kd_position.copy()
         self._kp_eta, self._kd_eta = gains.kp_attitude.copy(), gains.kd_attitude.copy()
+        self._max_step = envelope.max_tilt_rate * self.dt
+        self._rate_limited = False
+        self._last_command = np.zeros((self.n, 3))
         self._errors = np.empty((2 * self.n, 6))  # rows: translation, then rotation
         self._e_xi, self._e_eta = self._errors[:self.n], self._errors[self.n:]
         enabled = [el for el in (self.adaptive_position, self.adaptive_attitude)
@@ -266,10 +286,18 @@ class QuadController:
         att = finite_array("quad_controller.attitude", attitude, shape)
         rat = finite_array("quad_controller.rates", rates, shape)
         self.attitude_filter.reset(att, rat)
+        self._last_command = att.copy()
         self.adaptive_position.reset()
         self.adaptive_attitude.reset()
         self.envelope_count = np.zeros(self.n, dtype=np.int64)
+        self._rate_limited = False
         self._ready = True
+
+    def limit_tilt_rate(self, on: bool = True) -> None:
+        """Bound the roll and pitch commands' rate by ``envelope.max_tilt_rate`` from the
+        next ``update`` on (``on``) or stop (a failure response engages it at detection:
+        in nominal flight a rate limit inside the position loop only adds lag)."""
+        self._rate_limited = bool(on) and self._max_step < math.inf
 
     # -- one sample -----------------------------------------------------------------------
     def update(self, position: np.ndarray, attitude: np.ndarray, velocity: np.ndarray,
@@ -301,6 +329,9 @@ class QuadController:
         # -- attitude command (NOTES 4 replacing (29)), (30)-(31) via the filter -----------
         command, thrust = np.empty((n, 3)), np.empty(n)
         _attitude_command(thrust_vec, yaw, trig, self.attitude_filter._value, command, thrust)
+        if self._rate_limited:
+            clamped = clamped | slew_limit(command, self._last_command, self._max_step)
+        self._last_command = command
         eta_r = self.attitude_filter.update(command)
         # -- attitude loop (31)-(32), NOTES 1-2 -------------------------------------------
         e_eta, q_eta = self._e_eta, self._q_eta
@@ -346,15 +377,9 @@ class QuadController:
 
     def _clamp(self, thrust_vec: np.ndarray) -> np.ndarray:
         """Apply the thrust envelope to Phi ``(n, 3)`` in place; which rows changed ``(n,)``."""
-        vertical = thrust_vec[:, 2]
-        horizontal = np.hypot(thrust_vec[:, 0], thrust_vec[:, 1])
-        clamped = (vertical < self._min_lift) | (horizontal > self._tan_tilt * vertical)
-        if clamped.any():
-            np.maximum(vertical, self._min_lift, out=vertical)
-            limit = self._tan_tilt * vertical
-            scale = np.minimum(1.0, limit / np.maximum(horizontal, 1e-300))
-            thrust_vec[:, :2] *= scale[:, None]
-            self.envelope_count += clamped
+        clamped = limit_thrust(thrust_vec, self._min_lift, self._tan_tilt,
+                               self.envelope.max_thrust)
+        self.envelope_count += clamped
         return clamped
 
     def _inputs(self, position, attitude, velocity, rates, reference, rope_forces, yaw):

@@ -73,8 +73,10 @@ def test_after_detection_the_failed_rope_gets_exactly_zero_and_10_holds_among_su
 
 def test_an_infeasible_redistribution_is_a_status_and_the_loop_flies_on_its_best_forces():
     """12 N per rope: the three survivors cannot hold 3 kg (the centre of mass lies on the
-    p2-p4 diagonal, so rope 3 carries ~0 and ropes 2 and 4 would need 14.7 N each)."""
-    result = simulate(_cut(SHORT, 0.5, 0.0, **{"allocation.max_force": 12.0}), "sqp")
+    p2-p4 diagonal, so rope 3 carries ~0 and ropes 2 and 4 would need 14.7 N each). With the
+    exact priority (no prioritised wrench) the loop holds the last good forces."""
+    result = simulate(_cut(SHORT, 0.5, 0.0, **{"allocation.max_force": 12.0,
+                                               "failure_response.prioritised": False}), "sqp")
     assert result.completed  # no exception: the run flew to the end
     ts = result.timeseries
     assert ts.t.iloc[-1] == pytest.approx(0.98)
@@ -149,7 +151,9 @@ def test_failure_metrics_of_a_constructed_series():
     assert m["pre_failure_pos_max"] == 0.25
     assert m["recovery_threshold"] == 0.5
     assert m["recovery_time"] == pytest.approx(2.1)    # last above at 6.0, below from 6.1
-    assert m["recovered"] and m["survivors_upright"] and m["outcome"] == "recovered"
+    # the load recovers and nobody flips, but survivor 3 tilts past max_tilt (0.6 rad)
+    assert m["recovered"] and m["survivors_upright"] and not m["survivors_in_envelope"]
+    assert m["completed"] and m["outcome"] == "load only"
     assert m["pos_err_peak"] == 1.5
     post = _series().load_pos_err[_series().t >= 4.0]
     assert m["pos_err_rms"] == pytest.approx(float(np.sqrt(np.mean(post**2))))
@@ -183,7 +187,7 @@ def test_the_default_floor_is_what_the_gusts_can_do_to_the_intact_load():
     assert thin["recovery_threshold"] == pytest.approx(1.1547, abs=1e-4)
 
 
-def test_recovery_needs_the_hold_and_no_divergence_and_upright_survivors():
+def test_recovery_needs_the_hold_a_complete_run_and_survivors_in_their_envelope_apart():
     series = _series()
     late = series.copy()
     late.loc[late.t == 9.2, "load_pos_err"] = 0.9    # below only for the last 0.7 s
@@ -197,6 +201,16 @@ def test_recovery_needs_the_hold_and_no_divergence_and_upright_survivors():
     flipped.loc[flipped.t == 8.0, "q2_theta"] = 2.0
     m = failure_metrics(flipped, EVENT, 3)
     assert m["recovered"] and not m["survivors_upright"] and m["outcome"] == "load only"
+    level = series.copy()
+    level.loc[level.t == 7.5, ["q3_phi", "q3_theta"]] = (0.3, 0.4)  # tilt 0.49 <= 0.6
+    m = failure_metrics(level, EVENT, 3)
+    assert m["survivors_in_envelope"] and m["outcome"] == "recovered"
+    close = level.copy()
+    close.loc[close.t == 9.0, "q3_x"] = 20.5        # two survivors 0.5 m apart
+    assert failure_metrics(close, EVENT, 3)["outcome"] == "load only"
+    short = failure_metrics(level, EVENT, 3, scenario=Scenario.paper().with_values(
+        {"simulation.duration": 12.0}))             # stopped 2 s short of its duration
+    assert not short["completed"] and short["outcome"] == "load only"
     quiet = series.copy()
     quiet["load_pos_err"] = 0.1
     m = failure_metrics(quiet, EVENT, 3, RecoverySettings(floor=0.2))
@@ -318,7 +332,10 @@ def test_cli_runs_a_study_and_refuses_a_bad_spec_with_one_line(tmp_path, capsys)
 
 # -- the paper maneuver: rope 1 cut at 30 s ---------------------------------------------------
 PAPER_34 = Scenario.paper().with_values({"simulation.duration": 34.0,
-                                         "allocation.force_limit": "thrust"})
+                                         "allocation.force_limit": "thrust",
+                                         "failure_response.strategy": "none"})
+"""The loop WITHOUT a failure response (what the tests below pin; the default response is
+pinned in tests/test_failure_response.py)."""
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,11 @@ from studies.errors import ScenarioError
 from studies.loop.closed_loop import simulate
 from studies.scenario import Scenario
 
-# rope 1 cut at 0.2 s and a 12 N bound: the survivors cannot give the nominal attitude
+# rope 1 cut at 0.2 s and a 12 N bound: the survivors cannot give the nominal attitude;
+# allocation.priority decides (the default failure response would choose force-first)
 CUT = Scenario.paper().with_values({
     "simulation.duration": 0.6, "allocation.max_force": 12.0,
+    "failure_response.prioritised": False,
     "failures": [{"agent": 0, "time": 0.2, "kind": "rope_cut", "detection_delay": 0.0}]})
 FORCES = [f"F{i}_{c}" for i in range(1, 5) for c in "xyz"]
 

@@ -27,7 +27,9 @@ from studies.scenario import Scenario
 
 ALLOCATORS = ("sqp", "socp:cone=inscribed", "socp:cone=linearized", "qp:backend=daqp")
 NO_MAPS = dict(helix_samples=0, horizontal=(), vertical=(), headings=(), rolls=(), pitches=())
-PAPER = Scenario.paper()
+PAPER = Scenario.paper().with_values({"failure_response.prioritised": False})
+"""The exact program's verdicts (the prioritised answers of the default failure response are
+pinned in tests/test_failure_response.py)."""
 THRUST = PAPER.with_values({"allocation.force_limit": "thrust"})
 TOWARDS_P3 = math.degrees(math.atan2(-2.0, -1.0)) % 360.0
 """243.4 deg: the horizontal normal of the p2-p4 diagonal, pointing to p3 (body frame)."""

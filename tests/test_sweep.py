@@ -144,6 +144,7 @@ def test_a_run_that_raises_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
     spec.write_text("""allocators = ["pinv"]
 [overrides]
 simulation.duration = 0.3
+failure_response.prioritised = false   # so that a 0.5 N bound has no first allocation
 [grid]
 simulation.divergence_limit = [100.0, 1e-6]
 allocation.max_force = [1000.0, 0.5]

@@ -19,6 +19,8 @@ motors; from time + delay the allocator counts only on the survivors). The TOML 
     kinds = ["rope_cut"]                 # and/or "motor_loss"
     ropes = ["ideal", {model = "elastic", stiffness = 100.0}]   # "elastic" keeps the base's
     force_limits = ["none", "thrust", {thrust_reserve = 0.2}, 25.0]  # 25.0: max_force in N
+    responses = ["none", "flyable", {transition = false}]   # failure_response settings;
+                                         # "base" (default) keeps the base scenario's
     [overrides]                          # dotted scenario fields for every run
     simulation.duration = 45.0
     [recovery]                           # how recovery is measured (RecoverySettings)
@@ -38,10 +40,12 @@ saturation samples. Two checks of the redistribution: the largest force allocate
 failed agent after detection (exactly 0) and the largest violation of (10) among samples
 whose allocation was found after detection.
 
-Outcome: ``recovered`` when the load recovers (below) and every survivor stayed upright;
-``load only`` when the load recovers while a survivor tilted past pi/2 (it flipped: with
-IDEAL ropes the load receives the allocated forces whatever the quad-rotors do, so the load
-can look fine while its carriers tumble); ``not recovered``; ``diverged`` (the loop left the
+Outcome: ``recovered`` when the load recovers (below), the run completes, every survivor's
+tilt stays within ``quad_control.max_tilt`` and no two quad-rotors come closer than
+``MIN_SEPARATION`` (1 m); ``load only`` when the load recovers but the carriers do not fly
+it (a survivor tilted past its envelope or two came too close: with IDEAL ropes the load
+receives the allocated forces whatever the quad-rotors do, so the load can look fine while
+its carriers tumble); ``not recovered``; ``diverged`` (the loop left the
 model's domain: ``DivergenceError``); ``error`` (the run raised).
 
 Recovery: the threshold is ``max(factor * e_pre, floor)`` with ``e_pre`` the largest load
@@ -99,7 +103,7 @@ from ..scenario.model import FailureEvent, Scenario
 from .survivability_map import agents_label, check_failure_sets
 
 TOP_LEVEL = ("name", "description", "scenario", "allocators", "agents", "times", "delays",
-             "kinds", "ropes", "force_limits", "overrides", "recovery")
+             "kinds", "ropes", "force_limits", "responses", "overrides", "recovery")
 KINDS = ("rope_cut", "motor_loss")
 CSV = "failure.csv"
 METRICS_FILE = "failure.json"
@@ -107,9 +111,10 @@ FOUND = ("optimal", "inaccurate")
 
 IDENTITY_COLUMNS = ("run_id", "allocator", "allocator_label", "agents", "ropes",
                     "failure_time", "detection_delay", "kind", "rope_model", "rope_stiffness",
-                    "force_limit", "force_bound")
+                    "force_limit", "force_bound", "response")
 METRIC_COLUMNS = (
-    "outcome", "recovered", "survivors_upright", "recovery_time", "recovery_threshold",
+    "outcome", "recovered", "survivors_upright", "survivors_in_envelope", "completed",
+    "recovery_time", "recovery_threshold",
     "pre_failure_pos_max", "pos_err_peak", "pos_err_rms", "att_err_peak", "survivor_tension_peak",
     "survivor_allocated_peak", "separation_min", "separation_min_all", "alloc_infeasible",
     "alloc_failed", "alloc_ill_posed", "first_unallocated", "first_ill_posed",
@@ -125,7 +130,9 @@ FAILURE_COLUMNS = (*IDENTITY_COLUMNS, "status", "error", *METRIC_COLUMNS)
 ``diverged``, ``error``) and message, and the metrics of the module docstring: ``outcome``
 (``recovered``, ``load only``, ``not recovered``, ``diverged``, ``error``), ``recovered``
 (the load's criterion alone), ``survivors_upright`` (no survivor tilted past pi/2 after the
-failure); times after the failure in s
+failure), ``survivors_in_envelope`` (none past ``max_tilt``), ``completed`` (the run reached
+its duration); ``response`` labels the failure response (``responses`` of the spec);
+times after the failure in s
 (``recovery_time``, ``first_unallocated``, ``first_ill_posed``; ``diverged_at`` and
 ``simulated_time`` are absolute); lengths in m; forces in N; angles in rad; counts of
 samples."""
@@ -186,6 +193,27 @@ class LimitChoice:
 
 
 @dataclasses.dataclass(frozen=True)
+class ResponseChoice:
+    """One failure response of the study: ``"base"`` (the base scenario's), ``"none"``,
+    ``"flyable"``, or a table of ``failure_response`` fields (``{envelope = false}``: the
+    flyable response without its envelope, for ablations). ``label`` names it in the table."""
+
+    fields: tuple[tuple[str, Any], ...] = ()
+    label: str = "base"
+
+    def values(self) -> dict[str, Any]:
+        """The dotted scenario fields it sets."""
+        return {f"failure_response.{k}": v for k, v in self.fields}
+
+    def to_plain(self) -> Any:
+        if not self.fields:
+            return "base"
+        if len(self.fields) == 1 and self.fields[0][0] == "strategy":
+            return self.fields[0][1]
+        return dict(self.fields)
+
+
+@dataclasses.dataclass(frozen=True)
 class RecoverySettings:
     """How recovery is measured (module docstring): threshold ``max(factor * e_pre,
     floor)``, held for at least ``hold`` s at the end of the run. ``floor`` (m) ``None``:
@@ -215,6 +243,11 @@ class RecoverySettings:
             return self.floor
         return max(MIN_FLOOR, gust_error_bound(scenario) if scenario is not None else 0.0)
 
+
+MIN_SEPARATION = 1.0
+"""m: two quad-rotors closer than this have collided, whatever the load does."""
+DEFAULT_MAX_TILT = 0.6
+"""rad: the tilt bound a run's outcome is judged by without its scenario."""
 
 MIN_FLOOR = 0.1
 """m: the smallest default recovery floor (a scenario without gusts)."""
@@ -253,6 +286,7 @@ class FailureSpec:
     kinds: tuple[str, ...] = ("rope_cut",)
     ropes: tuple[Any, ...] = ("ideal",)
     force_limits: tuple[Any, ...] = ("none",)
+    responses: tuple[Any, ...] = ("base",)
     overrides: Any = ()
     recovery: RecoverySettings = dataclasses.field(default_factory=RecoverySettings)
     name: str = "failure"
@@ -285,6 +319,9 @@ class FailureSpec:
         put(self, "kinds", _choices("kinds", self.kinds, KINDS))
         put(self, "ropes", _list("ropes", self.ropes, _rope_choice))
         put(self, "force_limits", _list("force_limits", self.force_limits, _limit_choice))
+        put(self, "responses", _list("responses", self.responses, _response_choice))
+        for i, response in enumerate(self.responses):
+            _check_values(f"responses[{i}]", base, response.values())
         for i, rope in enumerate(self.ropes):
             _check_values(f"ropes[{i}]", base, rope.values())
         for i, limit in enumerate(self.force_limits):
@@ -316,7 +353,7 @@ class FailureSpec:
         if "description" in data:
             kwargs["description"] = data["description"]
         for key in ("allocators", "agents", "times", "delays", "kinds", "ropes",
-                    "force_limits"):
+                    "force_limits", "responses"):
             if key in data:
                 if not isinstance(data[key], list):
                     raise ScenarioError(key, data[key], "must be a list")
@@ -351,11 +388,12 @@ class FailureSpec:
         tasks: list[RunTask] = []
         seed = base.simulation.seed
         combos = itertools.product(self.agents, self.times, self.delays, self.kinds,
-                                   self.ropes, self.force_limits)
-        for agents, t, delay, kind, rope, limit in combos:
+                                   self.ropes, self.force_limits, self.responses)
+        for agents, t, delay, kind, rope, limit, response in combos:
             events = [{"agent": a, "time": t, "kind": kind, "detection_delay": delay}
                       for a in agents]
-            values = {**rope.values(), **limit.values(), "failures": events}
+            values = {**rope.values(), **limit.values(), **response.values(),
+                      "failures": events}
             try:
                 scenario = base.with_values(values)
             except ScenarioError as exc:  # pragma: no cover - ruled out by the checks
@@ -368,7 +406,8 @@ class FailureSpec:
                       ("rope_stiffness", scenario.rope.stiffness if rope.model == "elastic"
                        else math.nan),
                       ("force_limit", limit.kind),
-                      ("force_bound", math.nan if bound is None else float(bound)))
+                      ("force_bound", math.nan if bound is None else float(bound)),
+                      ("response", response.label))
             data = scenario.to_dict()
             for spec, label in zip(self.allocators, labels, strict=True):
                 rid = run_id(data, label, seed, version)
@@ -384,6 +423,7 @@ class FailureSpec:
             "delays": list(self.delays), "kinds": list(self.kinds),
             "ropes": [r.to_plain() for r in self.ropes],
             "force_limits": [f.to_plain() for f in self.force_limits],
+            "responses": [r.to_plain() for r in self.responses],
             "overrides": dict(self.overrides), "recovery": dataclasses.asdict(self.recovery),
             "base": self.base.to_dict(), "source": self.source,
         }
@@ -477,6 +517,23 @@ def _rope_choice(where: str, value: Any) -> RopeChoice:
     return RopeChoice(model, value.get("stiffness"), value.get("damping"))
 
 
+def _response_choice(where: str, value: Any) -> ResponseChoice:
+    if isinstance(value, ResponseChoice):
+        return value
+    if value == "base":
+        return ResponseChoice()
+    if value in ("none", "flyable"):
+        return ResponseChoice((("strategy", value),), value)
+    if isinstance(value, Mapping) and value:
+        fields = tuple(sorted((str(k), v) for k, v in value.items()))
+        table = dict(fields)
+        strategy = table.pop("strategy", "flyable")
+        parts = ",".join(f"{k}={str(v).lower()}" for k, v in sorted(table.items()))
+        return ResponseChoice(fields, f"{strategy}({parts})" if parts else str(strategy))
+    raise ScenarioError(where, value, "must be 'base', 'none', 'flyable' or a table of "
+                                      "failure_response fields")
+
+
 def _limit_choice(where: str, value: Any) -> LimitChoice:
     if isinstance(value, LimitChoice):
         return value
@@ -511,12 +568,16 @@ def failure_metrics(ts: pd.DataFrame, failures: Sequence[FailureEvent], n: int,
     nan = math.nan
     out: dict[str, Any] = dict.fromkeys(METRIC_COLUMNS, nan)
     out.update(diverged=bool(diverged), recovered=False, survivors_upright=False,
+               survivors_in_envelope=False, completed=False,
                outcome="diverged" if diverged else "not recovered")
     if not failures:
         raise ScenarioError("failures", list(failures), "a failure run needs a failure event")
     t = ts["t"].to_numpy(dtype=float) if len(ts) else np.zeros(0)
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
     out["simulated_time"] = float(t[-1] + dt) if len(t) else 0.0
+    duration = scenario.simulation.duration if scenario is not None else out["simulated_time"]
+    out["completed"] = bool(not diverged and out["simulated_time"] >= duration - 0.5 * dt)
+    max_tilt = scenario.quad_control.max_tilt if scenario is not None else DEFAULT_MAX_TILT
     if diverged and len(t):
         out["diverged_at"] = float(t[-1])
     t_f = min(e.time for e in failures)
@@ -557,11 +618,14 @@ def failure_metrics(ts: pd.DataFrame, failures: Sequence[FailureEvent], n: int,
         tilt = np.arccos(np.clip(np.cos(phi) * np.cos(theta), -1.0, 1.0))
         out["survivor_tilt_max"] = float(tilt.max())
         out["survivors_upright"] = bool(tilt.max() < math.pi / 2)
-        if out["recovered"] and not out["survivors_upright"]:
-            out["outcome"] = "load only"
+        out["survivors_in_envelope"] = bool(tilt.max() <= max_tilt)
         out["survivor_saturated"] = int((cols("q{}_sat", survivors) > 0).any(axis=1).sum())
     out["separation_min"] = _separation(ts, post, survivors)
     out["separation_min_all"] = _separation(ts, post, range(n))
+    if out["recovered"]:
+        flown = (out["completed"] and (not survivors or out["survivors_in_envelope"])
+                 and not out["separation_min_all"] < MIN_SEPARATION)
+        out["outcome"] = "recovered" if flown else "load only"
     status = ts["alloc_status"].astype(str).to_numpy()[post]
     out["alloc_infeasible"] = int((status == "infeasible").sum())
     out["alloc_failed"] = int((status == "failed").sum())

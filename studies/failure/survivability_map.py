@@ -76,13 +76,21 @@ SUMMARY_CSV = "survivability_summary.csv"
 COLUMNS = ("map_name", "point", "t", "heading_deg", "a_h", "a_v", "roll_deg", "pitch_deg",
            "agents", "ropes", "n_failed", "allocator", "allocator_label", "constraint_set",
            "status", "feasible", "certified", "max_force", "objective", "force_bound",
+           "force_residual", "torque_residual", "force_achieved", "torque_achieved",
            "fx", "fy", "fz", "tx", "ty", "tz")
 """``survivability.csv``'s columns: the map (``map_name``) and its coordinates (NaN where
 they do not apply; t in s, accelerations in m/s^2, angles in degrees), the failure set
 (``agents`` from 0, ``ropes`` from 1, ``"none"`` for the intact set), the allocator, its
 status and verdict,
 the largest ``|F_i|`` of the forces found (N), the (14) objective, the bound used (N, NaN
-when unbounded) and the wrench asked (world frame, N and N m)."""
+when unbounded), how much of the wrench the answer delivers -- ``force_residual`` (N) and
+``torque_residual`` (N m), the norms of (10)'s miss, and ``force_achieved`` = ``1 -
+|f_res| / |f|``, ``torque_achieved`` = ``1 - |tau_res| / max(|tau|, |f| r)`` (``r`` the
+tie points' largest reach: a hover wrench asks no torque, so its miss is measured against
+the moment the asked force makes at the tie points), both clipped to [0, 1] -- for every
+answer the loop would fly (found or ``degraded``, the prioritised wrench: force first, then
+torque), NaN otherwise; and the wrench asked (world frame, N and
+N m)."""
 
 
 def _linspace(low: float, high: float, count: int) -> tuple[float, ...]:
@@ -281,10 +289,10 @@ def _solve_set(task: _SetTask) -> list[dict[str, Any]]:
                 problem = AllocationProblem(tie, rotation(np.array(point.attitude)),
                                             np.array(point.force), np.array(point.torque),
                                             a.sphere_height, a.sphere_radius, bound, active,
-                                            a.tie_break)
+                                            a.tie_break, scenario.allocation_priority())
             except AllocationError:
                 row.update(status="ill-posed", feasible=False, certified=False,
-                           max_force=math.nan, objective=math.nan)
+                           max_force=math.nan, objective=math.nan, **_achieved(None, None))
                 rows.append(row)
                 continue
             result = solver.solve(problem)
@@ -293,12 +301,43 @@ def _solve_set(task: _SetTask) -> list[dict[str, Any]]:
             if found:
                 scale = CERTIFY_TOLERANCE * max(1.0, float(np.abs(problem.wrench).max()))
                 certified = bool(result.violations.within(scale, scale))
+            flown = found or str(result.status) == "degraded"
             row.update(status=str(result.status), feasible=found, certified=certified,
                        max_force=float(np.linalg.norm(result.forces, axis=1).max())
                        if found else math.nan,
-                       objective=float(result.objective) if found else math.nan)
+                       objective=float(result.objective) if found else math.nan,
+                       **_achieved(problem, result.forces if flown else None))
             rows.append(row)
     return rows
+
+
+def _min(values: pd.Series) -> float:
+    return float(values.min()) if values.notna().any() else math.nan
+
+
+def _mean(values: pd.Series) -> float:
+    return float(values.mean()) if values.notna().any() else math.nan
+
+
+def _achieved(problem: AllocationProblem | None, forces: np.ndarray | None) -> dict[str, float]:
+    """The residual columns of ``COLUMNS`` for ``forces`` ``(n, 3)`` (NaN without any)."""
+    if problem is None or forces is None:
+        return dict.fromkeys(("force_residual", "torque_residual", "force_achieved",
+                              "torque_achieved"), math.nan)
+    forces = np.asarray(forces, dtype=float)
+    force_miss = float(np.linalg.norm(forces.sum(axis=0) - problem.force))
+    torque_miss = float(np.linalg.norm(np.cross(problem.arms, forces).sum(axis=0)
+                                       - problem.torque))
+
+    def share(miss: float, size: float) -> float:
+        return 1.0 if size == 0.0 else float(min(max(1.0 - miss / size, 0.0), 1.0))
+
+    force = float(np.linalg.norm(problem.force))
+    reach = float(np.linalg.norm(problem.arms, axis=1).max())
+    torque = max(float(np.linalg.norm(problem.torque)), force * reach)
+    return {"force_residual": force_miss, "torque_residual": torque_miss,
+            "force_achieved": share(force_miss, force),
+            "torque_achieved": share(torque_miss, torque)}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -353,8 +392,11 @@ class SurvivabilityMap:
 
     def summary(self) -> pd.DataFrame:
         """Per (map, failure set, allocator): ``points``, ``feasible``, ``ill_posed``,
-        ``certified`` counts, ``feasible_fraction``, and for the inner approximations against
-        the exact allocator ``exact_only`` and ``inner_only`` counts (NaN otherwise)."""
+        ``certified`` counts, ``feasible_fraction``, for the inner approximations against
+        the exact allocator ``exact_only`` and ``inner_only`` counts (NaN otherwise), and how
+        much of the wrench the flown answers deliver: ``degraded`` count,
+        ``force_achieved_min``, ``torque_achieved_mean`` and ``_min`` (over the points with an
+        answer; NaN without any)."""
         frame = self.compared()
         rows = []
         keys = ["map_name", "agents", "ropes", "allocator"]
@@ -372,6 +414,10 @@ class SurvivabilityMap:
                 if has_exact else math.nan,
                 "inner_only": int((group.agreement == "inner_only").sum())
                 if has_exact else math.nan,
+                "degraded": int((group.status == "degraded").sum()),
+                "force_achieved_min": _min(group.force_achieved),
+                "torque_achieved_mean": _mean(group.torque_achieved),
+                "torque_achieved_min": _min(group.torque_achieved),
             })
         return pd.DataFrame(rows)
 

@@ -25,6 +25,7 @@ detection delay.
 from __future__ import annotations
 
 import functools
+import math
 import time
 import warnings
 from collections.abc import Callable
@@ -45,10 +46,12 @@ from control import (
     QuadController,
     QuadGains,
 )
+from control.envelope import horizontal_budget
 from control.load import LoadCommand
 from control.load_frame import LoadFrameCommandGenerator
-from control.quad import QuadCommand
+from control.quad import QuadCommand, ThrustEnvelope
 from control.trajectory import LoadReference
+from control.transition import hanging_attitude
 from dynamics.errors import ModelError
 from dynamics.quadrotor import Quadrotor
 from dynamics.rigid_body import RigidBody, UnphysicalInertiaWarning
@@ -99,6 +102,8 @@ class Sample:
     quad: QuadCommand
     active: np.ndarray | None
     weights: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    transition: bool = False
+    """Whether the command generator flew a failure transition this sample."""
 
 
 @dataclass
@@ -124,6 +129,7 @@ class ClosedLoop:
     failures: FailureSchedule | None = None
     _problem: AllocationProblem | None = None
     _held: np.ndarray | None = None
+    _counted: np.ndarray | None = None
 
     @classmethod
     def build(cls, scenario: Scenario, solver: Allocator | None = None) -> ClosedLoop:
@@ -160,7 +166,8 @@ class ClosedLoop:
         spec = FilterSpec(qc.reference_filter_frequency, qc.reference_filter_damping)
         if qc.reference_frame == "load":
             generator: CommandGenerator | LoadFrameCommandGenerator = \
-                LoadFrameCommandGenerator(tie, spec, s.simulation.dt, qc.slack_force)
+                LoadFrameCommandGenerator(tie, spec, s.simulation.dt, qc.slack_force,
+                                          hold_slack=s.failure_response.uses("transition"))
         else:
             generator = CommandGenerator(tie, rope.length_for_tension(np.zeros(n)), spec,
                                          s.simulation.dt)
@@ -169,7 +176,7 @@ class ClosedLoop:
             QuadGains(qc.kp_position, qc.kd_position, qc.kp_attitude, qc.kd_attitude),
             n=n, dt=s.simulation.dt,
             attitude_filter=FilterSpec(qc.attitude_filter_frequency, qc.attitude_filter_damping),
-            adaptive_params=_adaptive(s))
+            adaptive_params=_adaptive(s), envelope=_envelope(s, quad_model))
         t = s.trajectory
         trajectory = Helix(t.radius, t.angular_rate, t.climb_rate, t.start_height)
         compliance = 0.0 if s.rope.model == "ideal" else 1.0 / s.rope.stiffness
@@ -195,13 +202,14 @@ class ClosedLoop:
         self._problem = AllocationProblem(self.tie_points, rot, cmd.force, cmd.torque,
                                           a.sphere_height, a.sphere_radius,
                                           s.rope_force_bound(), active, a.tie_break,
-                                          a.priority)
+                                          s.allocation_priority())
         result = self.solver.solve(self._problem)
         if not result.usable:  # found, or degraded when the scenario asks for a priority
             raise ScenarioError("scenario", s.name, "the first sample's wrench has no "
                                 f"allocation ({result.status}: {result.message})")
         forces = np.array(result.forces)
         self._held = forces.copy()
+        self._counted = None if active is None else active.copy()
         lengths = self.rope.length_for_tension(np.linalg.norm(forces, axis=1))
         points, velocities = self.generator.start(load, rot, forces, lengths)
         omega = world_rate_map(ref.attitude) @ ref.rate
@@ -223,6 +231,7 @@ class ClosedLoop:
         timer.lap(k, WRENCH)
         result, forces, rot, active = self.allocate(t, x, cmd)
         timer.lap(k, ALLOCATE)
+        self._respond(active, forces)
         refs, points = self.command(x, rot, cmd, forces)
         timer.lap(k, COMMAND)
         applied = self.plant.forces(t, x, forces)
@@ -232,7 +241,23 @@ class ClosedLoop:
                                  forces)
         timer.lap(k, PLANT)
         return Sample(k, t, x, ref, cmd, result, forces, refs, points, applied, qcmd, active,
-                      weights), x_next
+                      weights, bool(self.generator.transition_active)), x_next
+
+    def _respond(self, active: np.ndarray | None, forces: np.ndarray) -> None:
+        """The failure response at a detection (the allocation's agents changed): the
+        survivors' transitions and the command-rate limit of the envelope."""
+        if active is None:
+            return
+        changed = self._counted is not None and bool((active != self._counted).any())
+        self._counted = active.copy()
+        if not changed:
+            return
+        response = self.scenario.failure_response
+        if response.uses("transition"):
+            self.generator.begin_transition(transition_budget(self, forces),
+                                            response.transition_min_duration)
+        if response.uses("envelope"):
+            self.quad_controller.limit_tilt_rate()
 
     def wrench(self, t: float, x: np.ndarray) -> tuple[LoadReference, LoadCommand]:
         """The load reference at ``t`` and the load controller's wrench (6)-(9); raises
@@ -244,8 +269,16 @@ class ClosedLoop:
         if err > limit:
             raise ModelError("load position error", err,
                              f"exceeds simulation.divergence_limit = {limit}")
+        aim = ref
+        if self.scenario.failure_response.uses("hang"):
+            active = self.failures.active(t)
+            if active is not None and not active.all():
+                aim = LoadReference.unchecked(ref.position, ref.velocity, ref.acceleration,
+                                              *hanging_attitude(load[3:6], load[9:12],
+                                                                ref.attitude, ref.rate,
+                                                                ref.rate_dot))
         return ref, self.load_controller.wrench(load[0:3], load[3:6], load[6:9], load[9:12],
-                                                ref)
+                                                aim)
 
     def allocate(self, t: float, x: np.ndarray, cmd: LoadCommand
                  ) -> tuple[Allocation, np.ndarray, np.ndarray, np.ndarray | None]:
@@ -295,6 +328,31 @@ def _quad(s: Scenario, mass_scale: float, inertia_scale: float, name: str) -> Qu
     q = s.quad
     return Quadrotor(q.mass * mass_scale, np.diag(q.inertia) * inertia_scale, q.arm_length,
                      q.thrust_factor, q.drag_factor, q.max_rotor_speed, name=name)
+
+
+def _envelope(s: Scenario, model: Quadrotor) -> ThrustEnvelope:
+    """The thrust envelope of ``failure_response.envelope``: tilt ``quad_control.max_tilt``
+    (less ``tilt_margin``) and the rotors' total thrust less ``allocation.thrust_reserve``
+    (kept for the attitude loop: at full thrust the desaturation has no torque left and the
+    attitude drifts); without it, the controller's safety clamp (60 degrees)."""
+    if not s.failure_response.uses("envelope"):
+        return ThrustEnvelope()
+    qc = s.quad_control
+    tilt = max(qc.max_tilt - s.failure_response.tilt_margin, 0.5 * qc.max_tilt)
+    top = (1.0 - s.allocation.thrust_reserve) * model.max_thrust  # the rest: attitude
+    return ThrustEnvelope(max_tilt=tilt, max_thrust=top, max_tilt_rate=qc.max_tilt_rate)
+
+
+def transition_budget(loop: ClosedLoop, forces: np.ndarray) -> np.ndarray:
+    """Each survivor's acceleration budget (m/s^2) ``(n,)`` for a failure transition: the
+    ``transition_budget`` share of its horizontal room inside the envelope while it holds
+    ``forces`` ``(n, 3)``, at least ``min_budget``."""
+    r = loop.scenario.failure_response
+    env = loop.quad_controller.envelope
+    q = loop.quad_model
+    room = horizontal_budget(q.mass * q.gravity, forces[:, 2], np.hypot(forces[:, 0],
+                             forces[:, 1]), q.mass, math.tan(env.max_tilt), env.max_thrust)
+    return np.maximum(r.transition_budget * room, r.min_budget)
 
 
 def _adaptive(s: Scenario) -> tuple[AdaptiveParams, AdaptiveParams]:

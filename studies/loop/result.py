@@ -11,10 +11,12 @@ once at the end. Column names (quad-rotors and ropes numbered from 1, as the pap
 - per quad-rotor i: ``q{i}_x .. q{i}_psi`` and velocities, ``q{i}_ref_x ..`` (the filtered
   reference it tracks), ``q{i}_rope_x ..`` (the raw (16) point), ``q{i}_err`` (m, to its
   reference), ``q{i}_geom_err`` (m, to the (16) point), rotor speeds ``q{i}_w1 .. q{i}_w4``
-  (rad/s), ``q{i}_sat`` (rotors saturated), adaptive weight norms ``q{i}_Wxi``, ``q{i}_Weta``;
+  (rad/s), ``q{i}_sat`` (rotors saturated), ``q{i}_env`` (the thrust envelope acted),
+  adaptive weight norms ``q{i}_Wxi``, ``q{i}_Weta``;
 - per rope i: allocated force ``F{i}_x .. F{i}_z`` and ``F{i}`` (N), applied force
   ``T{i}_x .. T{i}_z`` and ``T{i}`` (N), ``active{i}`` (counted on by the allocator);
-- the allocator: ``alloc_status``, ``alloc_iterations``, ``alloc_time`` (s), ``alloc_objective``
+- ``transition`` (a failure transition was flown); the allocator: ``alloc_status``,
+  ``alloc_iterations``, ``alloc_time`` (s), ``alloc_objective``
   (N), ``alloc_equality`` and ``alloc_sphere`` violations; ``control_time``, ``dynamics_time``.
 """
 
@@ -54,6 +56,8 @@ class SimulationLog:
         self.active = np.ones((steps, n), dtype=bool)
         self.rotor = z((steps, n, 4))
         self.saturated = np.zeros((steps, n), dtype=np.int8)
+        self.envelope = np.zeros((steps, n), dtype=bool)
+        self.transition = np.zeros(steps, dtype=bool)
         self.w_norm = z((steps, n, 2))
         self.w_first = z((steps, 2, hidden + 1, 3))
         """Output-layer weights W_xi, W_eta of quad-rotor 1 (Fig. 5, 6 of the paper)."""
@@ -89,6 +93,8 @@ class SimulationLog:
             self.active[k] = sample.active
         self.rotor[k] = np.sqrt(qcmd.rotor_speeds_sq)
         self.saturated[k] = qcmd.saturated.sum(axis=1)
+        self.envelope[k] = qcmd.envelope_clamped
+        self.transition[k] = sample.transition
         w_xi, w_eta, first_xi, first_eta = sample.weights
         self.w_norm[k, :, 0] = w_xi
         self.w_norm[k, :, 1] = w_eta
@@ -147,6 +153,7 @@ class SimulationLog:
             for j in range(4):
                 cols[f"{tag}_w{j + 1}"] = self.rotor[:k, i, j]
             cols[f"{tag}_sat"] = self.saturated[:k, i]
+            cols[f"{tag}_env"] = self.envelope[:k, i]
             cols[f"{tag}_Wxi"] = self.w_norm[:k, i, 0]
             cols[f"{tag}_Weta"] = self.w_norm[:k, i, 1]
         for i in range(self.n):
@@ -157,6 +164,7 @@ class SimulationLog:
                 cols[f"T{i + 1}_{name}"] = self.applied[:k, i, j]
             cols[f"T{i + 1}"] = np.linalg.norm(self.applied[:k, i], axis=1)
             cols[f"active{i + 1}"] = self.active[:k, i]
+        cols["transition"] = self.transition[:k]
         cols["alloc_status"] = self.status[:k].astype(str)
         cols["alloc_iterations"] = self.iterations[:k]
         cols["alloc_time"] = self.alloc_time[:k]
@@ -305,6 +313,9 @@ def summarize(log: SimulationLog, duration: float, wall_time: float, ideal: bool
         "solve_time_median": float(np.median(log.alloc_time[:k])),
         "solve_time_p95": float(np.quantile(log.alloc_time[:k], 0.95)),
         "saturated_samples": int(np.sum(log.saturated[:k] > 0)),
+        "envelope_active_fraction": float(log.envelope[:k].mean()),
+        "envelope_active_samples": int(log.envelope[:k].any(axis=1).sum()),
+        "transition_samples": int(log.transition[:k].sum()),
         "adaptive_w_max": float(log.w_norm[:k].max()),
         "time_allocation": float(log.alloc_time[:k].sum()),
         "time_control": float(log.control_time[:k].sum()),

@@ -184,6 +184,16 @@ class QuadControlSection(Section):
         25.0, above=0.0, why="not given: 25 rad/s, about twice the attitude loop's 11 rad/s")
     attitude_filter_damping: float = param(1.0, above=0.0, why="not given: no overshoot")
     yaw: float = param(0.0, why="not given: quad-rotors hold yaw 0")
+    max_tilt: float = param(
+        0.6, above=0.0, max=1.5,
+        why="not given: 0.6 rad (34 deg) of thrust tilt; the failure response's envelope "
+            "keeps every thrust vector within it (and within the rotors' total thrust)")
+    max_tilt_rate: float = param(
+        1.0, above=0.0,
+        why="not given: rad/s; the envelope's bound on the roll/pitch command rate from a "
+            "failure's detection on: the 25 rad/s attitude filter turns a ramp of slope r "
+            "into ~25 r rad/s^2 and the rotors give ~16 (a command step saturates them); 2 "
+            "and 3 rad/s let a survivor overshoot to 1 rad in the short cut of the tests")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -240,6 +250,55 @@ class SimulationSection(Section):
 
 
 @dataclasses.dataclass(frozen=True)
+class FailureResponseSection(Section):
+    """How the loop responds to an agent failure; ``strategy = "none"`` is the loop without
+    any of it (``allocation.priority`` as set, references that jump, the 60-degree safety
+    clamp only). With ``"flyable"`` each part below is on unless switched off (for
+    ablations). Rate-aware allocation is an allocator option (``"sqp:max_turn=0.05"``)."""
+
+    SECTION = "failure_response"
+    strategy: Literal["none", "flyable"] = param(
+        "flyable", why="'flyable': the survivors can fly a redistribution (the parts below); "
+                       "'none': the paper's loop, in which every allocator loses a carrier")
+    prioritised: bool = param(
+        True, why="the allocation answers the closest wrench, force before torque (status "
+                  "degraded), when the exact one is out of reach (allocation.priority = "
+                  "'force-first'; a feasible program's answer is unchanged)")
+    envelope: bool = param(
+        True, why="the tilt-bounded quad loop: each thrust vector within quad_control.max_tilt "
+                  "of vertical and the rotors' total thrust, vertical before horizontal")
+    transition: bool = param(
+        True, why="after detection each survivor's reference moves to its new anchor on a "
+                  "minimum-jerk path sized by its acceleration budget (no jump)")
+    transition_budget: float = param(
+        0.5, above=0.0, max=1.0,
+        why="not given: the transition may use half of a survivor's horizontal acceleration "
+            "room inside the envelope (the rest is the position loop's)")
+    transition_min_duration: float = param(
+        1.0, min=0.0, why="s; not given: no transition shorter than 1 s (a 1 m move at "
+                          "5.8 m/s^2 peak)")
+    min_budget: float = param(
+        0.5, above=0.0, why="m/s^2; not given: the budget of a survivor whose rope uses up "
+                            "its envelope, so that its transition still ends (in ~8 s for 5 m)")
+
+    tilt_margin: float = param(
+        0.05, min=0.0, why="rad; not given: the envelope commands max_tilt - 0.05, room for the "
+                           "attitude loop's overshoot (~10 %) so the vehicle stays within max_tilt")
+    hang: bool = param(
+        False, why="after detection the load's roll and pitch are free to hang (only damped), "
+                  "its position and yaw tracked. Off by default: with the paper layout and "
+                  "a 0.1 s delay the free load tilted until a tie point entered the sphere")
+
+    @property
+    def flyable(self) -> bool:
+        return self.strategy == "flyable"
+
+    def uses(self, part: str) -> bool:
+        """Whether the part (``"envelope"``, ``"transition"``, ...) is on."""
+        return self.flyable and bool(getattr(self, part))
+
+
+@dataclasses.dataclass(frozen=True)
 class FailureEvent(Section):
     SECTION = "failures"
     agent: int = param(0, min=0, why="index of the quad-rotor / rope that fails")
@@ -266,6 +325,7 @@ class Scenario(Section):
     adaptive: AdaptiveSection = param(default_factory=AdaptiveSection)
     model: ModelSection = param(default_factory=ModelSection)
     simulation: SimulationSection = param(default_factory=SimulationSection)
+    failure_response: FailureResponseSection = param(default_factory=FailureResponseSection)
     failures: tuple[FailureEvent, ...] = param((), why="none in the paper")
 
     def validate(self) -> None:
@@ -284,6 +344,14 @@ class Scenario(Section):
     def n(self) -> int:
         """Number of quad-rotors (one per tie point)."""
         return int(self.load.tie_point_array().shape[0])
+
+    def allocation_priority(self) -> str:
+        """What the allocation answers when the exact wrench is out of reach:
+        ``"force-first"`` under the failure response's ``prioritised`` part, else
+        ``allocation.priority``."""
+        if self.failure_response.uses("prioritised"):
+            return "force-first"
+        return self.allocation.priority
 
     def rope_force_bound(self) -> float | None:
         """The bound on every ``|F_i|`` (N) the allocation uses, or ``None``: ``max_force``

@@ -1,0 +1,128 @@
+"""The thrust envelope of a quad-rotor: limits on the thrust vector Phi of (28) before it
+becomes an attitude command (NOTES 4).
+
+``Phi = m_q (v_xi + g e3) + F_i`` is what the position loop asks the rotors for. Two physical
+limits bound it: the rotors' total thrust ``u_max = 4 B_o w_max^2`` (22), and the tilt the
+vehicle may take, ``max_tilt`` from the vertical (beyond it the attitude loop has no margin
+left and the Euler model nears its singularity). ``limit_thrust`` maps any Phi into the set
+
+    min_lift <= Phi_z,   |Phi| <= u_max,   |Phi_h| <= tan(max_tilt) Phi_z
+
+with VERTICAL BEFORE HORIZONTAL: ``Phi_z`` is kept (clipped into ``[min_lift, u_max]``), and
+only the horizontal part ``Phi_h`` is scaled down (keeping its direction) to what is left,
+``min(tan(max_tilt) Phi_z, sqrt(u_max^2 - Phi_z^2))``. Holding the altitude (and the rope's
+vertical pull) comes first; the horizontal acceleration is what a saturated quad-rotor gives
+up. Since ``Phi = m (a + g e3) + F``, limiting Phi is limiting the commanded acceleration
+``a``: the envelope of the acceleration is this set shifted by ``-F / m - g e3``.
+
+Plain numeric functions (float arrays in, arrays out), so that a compiled loop can call them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def limit_thrust(thrust: np.ndarray, min_lift: float, tan_tilt: float,
+                 max_thrust: float) -> np.ndarray:
+    """Clamp thrust vectors into the envelope, in place.
+
+    Parameters
+    ----------
+    thrust : ndarray, shape (n, 3)
+        World-frame thrust vectors Phi (N); modified in place.
+    min_lift : float
+        Floor on ``Phi_z`` (N), > 0 (``Phi_z <= 0`` would mean flipping over).
+    tan_tilt : float
+        ``tan(max_tilt)``, > 0.
+    max_thrust : float
+        The rotors' total thrust (N), ``math.inf`` for none; when ``min_lift > max_thrust``
+        the floor wins.
+
+    Returns
+    -------
+    ndarray, shape (n,), bool
+        Which rows the envelope changed.
+    """
+    z = thrust[:, 2]
+    h = np.sqrt(thrust[:, 0] * thrust[:, 0] + thrust[:, 1] * thrust[:, 1])
+    zc = np.minimum(np.maximum(z, min_lift), max(max_thrust, min_lift))
+    room = tan_tilt * zc
+    if max_thrust < math.inf:
+        room = np.minimum(room, np.sqrt(np.maximum(max_thrust * max_thrust - zc * zc, 0.0)))
+    over = h > room
+    active = over | (zc != z)
+    if active.any():
+        scale = np.where(over, room / np.maximum(h, 1e-300), 1.0)
+        thrust[:, 0] *= scale
+        thrust[:, 1] *= scale
+        thrust[:, 2] = zc
+    return active
+
+
+def slew_limit(command: np.ndarray, previous: np.ndarray, max_step: float) -> np.ndarray:
+    """Limit how far each roll and pitch command moves in one sample, in place.
+
+    The attitude command goes through a second-order filter (25 rad/s) into a loop whose
+    authority is ~16 rad/s^2: a command STEP of more than a few hundredths of a radian
+    saturates the rotors (the filter asks ``w^2`` times the step), and a saturated attitude
+    loop overshoots whatever tilt the envelope allowed. A ramp of slope ``r`` asks at most
+    about ``r w`` instead, so bounding the command's rate keeps the loop inside its
+    authority and the vehicle inside the envelope.
+
+    Parameters
+    ----------
+    command : ndarray, shape (n, 3)
+        ``(phi, theta, psi)`` commands; columns 0 and 1 are limited in place.
+    previous : ndarray, shape (n, 3)
+        Last sample's (limited) commands.
+    max_step : float
+        The largest change per sample (rad), ``math.inf`` for none.
+
+    Returns
+    -------
+    ndarray, shape (n,), bool
+        Which rows were limited.
+    """
+    if not max_step < math.inf:
+        return np.zeros(command.shape[0], dtype=np.bool_)
+    step = command[:, :2] - previous[:, :2]
+    limited = np.minimum(np.maximum(step, -max_step), max_step)
+    active = (limited != step).any(axis=1)
+    command[:, :2] = previous[:, :2] + limited
+    return active
+
+
+def tilt_of(thrust: np.ndarray) -> np.ndarray:
+    """The angle of each thrust vector from the vertical (rad) ``(n,)`` for ``(n, 3)``."""
+    h = np.hypot(thrust[:, 0], thrust[:, 1])
+    return np.arctan2(h, thrust[:, 2])
+
+
+def horizontal_budget(weight: float, rope_vertical: np.ndarray, rope_horizontal: np.ndarray,
+                      mass: float, tan_tilt: float, max_thrust: float) -> np.ndarray:
+    """The horizontal acceleration (m/s^2) ``(n,)`` each quad-rotor can add inside the
+    envelope while it holds its weight and its rope: ``(room - |F_h|) / m`` with ``room`` the
+    envelope's horizontal thrust at ``Phi_z = m g + F_z`` (0 when the rope alone uses it up).
+
+    Parameters
+    ----------
+    weight : float
+        ``m_q g`` (N).
+    rope_vertical, rope_horizontal : ndarray, shape (n,)
+        The rope force's vertical component and horizontal magnitude (N).
+    mass : float
+        ``m_q`` (kg).
+    tan_tilt, max_thrust : float
+        As in ``limit_thrust``.
+    """
+    z = weight + rope_vertical
+    room = tan_tilt * z
+    if max_thrust < math.inf:
+        room = np.minimum(room, np.sqrt(np.maximum(max_thrust**2 - z * z, 0.0)))
+    return np.maximum(room - rope_horizontal, 0.0) / mass
+
+
+__all__ = ["horizontal_budget", "limit_thrust", "slew_limit", "tilt_of"]

@@ -1,0 +1,224 @@
+"""The failure response: the thrust envelope, minimum-jerk failure transitions, the scenario
+section that switches them, and a short failure run that the response recovers and the loop
+without it does not."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from control.command import FilterSpec
+from control.envelope import limit_thrust, slew_limit, tilt_of
+from control.load_frame import LoadFrameCommandGenerator
+from control.transition import PEAK_ACCELERATION, blend, min_jerk, transition_durations
+from studies.errors import DivergenceError, ScenarioError
+from studies.failure import FailureSpec, SurvivabilityGrid, failure_metrics, survivability
+from studies.loop import simulate
+from studies.scenario import Scenario
+
+TIE = np.array([[2.0, 1.0, 0.2], [2.0, -1.0, 0.2], [-2.0, -1.0, 0.2], [-2.0, 1.0, 0.2]])
+finite = st.floats(-200.0, 200.0, allow_nan=False)
+
+
+# -- the envelope -----------------------------------------------------------------------------
+@settings(max_examples=300, deadline=None)
+@given(arrays(float, (6, 3), elements=finite), st.floats(0.05, 1.5), st.floats(1.0, 10.0),
+       st.floats(20.0, 120.0))
+def test_the_envelope_is_never_exceeded(thrust, max_tilt, min_lift, max_thrust):
+    out = thrust.copy()
+    active = limit_thrust(out, min_lift, math.tan(max_tilt), max_thrust)
+    assert np.all(tilt_of(out) <= max_tilt + 1e-9)
+    assert np.all(np.linalg.norm(out, axis=1) <= max_thrust * (1 + 1e-12))
+    assert np.all(out[:, 2] >= min_lift - 1e-12)
+    untouched = ~active
+    assert np.array_equal(out[untouched], thrust[untouched])
+    # vertical before horizontal: the vertical part is only clipped into its range, and
+    # the horizontal part keeps its direction
+    assert np.allclose(out[:, 2], np.clip(thrust[:, 2], min_lift, max_thrust))
+    cross = out[:, 0] * thrust[:, 1] - out[:, 1] * thrust[:, 0]
+    assert np.allclose(cross, 0.0, atol=1e-9)
+    assert np.all(out[:, 0] * thrust[:, 0] + out[:, 1] * thrust[:, 1] >= -1e-12)
+
+
+def test_a_vector_inside_the_envelope_is_left_alone_and_unbounded_thrust_only_tilts():
+    inside = np.array([[1.0, 2.0, 30.0]])
+    assert not limit_thrust(inside, 2.0, math.tan(0.6), 80.0).any()
+    assert np.array_equal(inside, [[1.0, 2.0, 30.0]])
+    tipped = np.array([[300.0, 0.0, 30.0]])
+    assert limit_thrust(tipped, 2.0, math.tan(0.6), math.inf).all()
+    assert tilt_of(tipped)[0] == pytest.approx(0.6) and tipped[0, 2] == 30.0
+
+
+def test_the_command_slew_limit_bounds_every_step():
+    previous = np.zeros((3, 3))
+    command = np.array([[0.5, -0.5, 1.0], [0.01, 0.0, 0.0], [-0.03, 0.02, 2.0]])
+    active = slew_limit(command, previous, 0.02)
+    assert active.tolist() == [True, False, True]
+    assert np.all(np.abs(command[:, :2]) <= 0.02 + 1e-15)
+    assert command[:, 2].tolist() == [1.0, 0.0, 2.0]  # the yaw is not the envelope's
+
+
+# -- the transition -------------------------------------------------------------------------
+def test_the_minimum_jerk_profile_goes_rest_to_rest_and_peaks_where_it_says():
+    s, ds, dds = min_jerk(np.array([-1.0, 0.0, 0.5, 1.0, 2.0]))
+    assert s.tolist() == [0.0, 0.0, 0.5, 1.0, 1.0]
+    assert ds[[0, 1, 3, 4]].tolist() == [0.0] * 4 and ds[2] == pytest.approx(1.875)
+    tau = np.linspace(0.0, 1.0, 100_001)
+    assert np.abs(min_jerk(tau)[2]).max() == pytest.approx(PEAK_ACCELERATION, rel=1e-6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(arrays(float, (4, 3), elements=st.floats(-10, 10)),
+       arrays(float, (4, 3), elements=st.floats(-10, 10)), st.floats(0.2, 8.0))
+def test_the_transition_reference_acceleration_stays_within_its_budget(start, anchor, budget):
+    gap = np.linalg.norm(anchor - start, axis=1)
+    durations = transition_durations(gap, budget, 0.0)
+    zero = np.zeros((4, 3))
+    peak = np.zeros(4)
+    for t in np.arange(0.0, durations.max() + 0.1, 0.005):
+        value, rate, accel = blend(start, anchor, zero, zero, t, durations)
+        peak = np.maximum(peak, np.linalg.norm(accel, axis=1))
+    assert np.all(peak <= budget * (1 + 1e-9))
+    # it starts where it is, at rest, and ends on the anchor at rest
+    value, rate, _ = blend(start, anchor, zero, zero, 0.0, durations)
+    assert np.allclose(value, start) and np.allclose(rate, 0.0)
+    value, rate, _ = blend(start, anchor, zero, zero, durations.max(), durations)
+    assert np.allclose(value, anchor) and np.allclose(rate, 0.0)
+
+
+def test_the_command_generator_flies_a_redistribution_within_its_budget():
+    """A stationary load whose allocation swings every rope by ~10 degrees at once: without a
+    transition the filtered reference asks ~w^2 D of the quad-rotors; with one, the peak
+    stays within the budget and the reference never jumps."""
+    dt, budget = 0.02, 2.0
+    before = np.tile([0.0, 0.0, 8.0], (4, 1))
+    after = before + np.array([[1.4, 0.0, 0.0], [0.0, 1.4, 0.0], [-1.4, 0.0, 0.0],
+                               [0.0, -1.4, 0.0]])
+    lengths = np.full(4, 20.0)
+    peaks = {}
+    for flown in (False, True):
+        gen = LoadFrameCommandGenerator(TIE, FilterSpec(8.0, 1.0), dt)
+        gen.reset(0.0, before, lengths)
+        zero = np.zeros(3)
+        previous = None
+        peak, jump = 0.0, 0.0
+        for k in range(400):
+            forces = before if k < 5 else after
+            if flown and k == 5:
+                gen.begin_transition(np.full(4, budget), 0.0)
+            ref, _ = gen.update(zero, zero, np.eye(3), 0.0, zero, zero, 0.0, zero, forces,
+                                lengths)
+            peak = max(peak, float(np.linalg.norm(ref.acceleration, axis=1).max()))
+            if previous is not None:
+                jump = max(jump, float(np.abs(ref.value - previous).max()))
+            previous = ref.value
+        peaks[flown] = (peak, jump)
+    assert peaks[True][0] <= budget * 1.01
+    assert peaks[False][0] > 20 * budget
+    assert peaks[True][1] < budget * 0.1  # m per sample: no jump
+
+
+# -- the scenario section ---------------------------------------------------------------------
+def test_the_flyable_response_is_every_scenarios_default():
+    paper = Scenario.paper()
+    assert paper.failure_response.strategy == "flyable"
+    assert paper.quad_control.max_tilt == 0.6
+    assert paper.failure_response.uses("envelope") and paper.failure_response.uses("transition")
+    none = paper.with_values({"failure_response.strategy": "none"})
+    assert not any(none.failure_response.uses(p) for p in ("envelope", "transition", "hang"))
+    ablated = paper.with_values({"failure_response.envelope": False})
+    assert not ablated.failure_response.uses("envelope")
+    assert ablated.failure_response.uses("transition")
+    assert Scenario.from_toml(paper.to_toml()) == paper
+
+
+@pytest.mark.parametrize(("values", "field"), [
+    ({"failure_response.strategy": "pray"}, "failure_response.strategy"),
+    ({"failure_response.transition_budget": 0.0}, "failure_response.transition_budget"),
+    ({"failure_response.transition_budget": 1.5}, "failure_response.transition_budget"),
+    ({"failure_response.transition_min_duration": -1.0},
+     "failure_response.transition_min_duration"),
+    ({"failure_response.envelope": "yes"}, "failure_response.envelope"),
+    ({"failure_response.tilt_margin": -0.1}, "failure_response.tilt_margin"),
+    ({"failure_response.colour": 1}, "failure_response.colour"),
+    ({"quad_control.max_tilt": 1.6}, "quad_control.max_tilt"),
+    ({"quad_control.max_tilt_rate": 0.0}, "quad_control.max_tilt_rate"),
+])
+def test_bad_response_settings_name_their_field(values, field):
+    with pytest.raises(ScenarioError) as info:
+        Scenario.paper().with_values(values)
+    assert info.value.field == field
+
+
+def test_the_failure_study_takes_the_response_as_an_axis():
+    spec = FailureSpec.from_toml('allocators = ["sqp"]\n'
+                                 'responses = ["none", "flyable", {transition = false}]\n')
+    runs = spec.runs()
+    assert [dict(r.params)["response"] for r in runs] == [
+        "none", "flyable", "flyable(transition=false)"]
+    strategies = [r.scenario["failure_response"]["strategy"] for r in runs]
+    assert strategies == ["none", "flyable", "flyable"]
+    assert runs[2].scenario["failure_response"]["transition"] is False
+    assert len({r.run_id for r in runs}) == 3
+    with pytest.raises(ScenarioError) as info:
+        FailureSpec.from_toml('responses = [{transiton = false}]\n')
+    assert info.value.field == "responses[0]"
+    with pytest.raises(ScenarioError) as info:
+        FailureSpec.from_toml('responses = ["hope"]\n')
+    assert info.value.field == "responses[0]"
+
+
+# -- a short failure run ----------------------------------------------------------------------
+SHORT_CUT = Scenario.paper().with_values({
+    "simulation.duration": 10.0, "allocation.force_limit": "thrust",
+    "failures": [{"agent": 0, "time": 4.0, "detection_delay": 0.1}]})
+"""Rope 1 cut at 4 s of the paper maneuver, detected 0.1 s late (the load tilts meanwhile and
+the survivors' rope directions swing), sqp with the thrust bound, 6 s flown after it."""
+
+
+def _outcome(scenario: Scenario) -> dict:
+    try:
+        result, diverged = simulate(scenario, "sqp"), False
+    except DivergenceError as exc:
+        result, diverged = exc.partial, True
+    metrics = failure_metrics(result.timeseries, scenario.failures, scenario.n,
+                              diverged=diverged, scenario=scenario)
+    return {**metrics, "summary": result.summary}
+
+
+@pytest.mark.slow
+def test_a_short_cut_is_recovered_with_the_response_and_lost_without_it():
+    flown = _outcome(SHORT_CUT)
+    assert flown["outcome"] == "recovered", flown
+    assert flown["completed"] and flown["survivor_tilt_max"] <= 0.6
+    assert flown["separation_min_all"] >= 1.0
+    assert flown["summary"]["envelope_active_samples"] > 0
+    assert flown["summary"]["transition_samples"] > 0
+    bare = _outcome(SHORT_CUT.with_values({"failure_response.strategy": "none"}))
+    assert bare["outcome"] != "recovered"
+    assert bare["survivor_tilt_max"] > 0.6
+    assert bare["summary"]["transition_samples"] == 0
+
+
+def test_the_survivability_map_shows_how_much_of_the_wrench_the_prioritised_answer_gives():
+    """Rope 1 out and a 12 N bound: the helix wrench is out of reach; the default response's
+    prioritised allocation still answers (degraded) and the map says how much it delivers;
+    without it the same points have no answer at all."""
+    base = Scenario.paper().with_values({"allocation.max_force": 12.0})
+    grid = SurvivabilityGrid(helix_samples=8, horizontal=(), vertical=(), headings=(),
+                             rolls=(), pitches=())
+    flown = survivability(base, ["sqp"], grid=grid, failure_sets=[(0,)]).frame
+    bare = survivability(base.with_values({"failure_response.strategy": "none"}), ["sqp"],
+                         grid=grid, failure_sets=[(0,)]).frame
+    degraded = flown.status == "degraded"
+    assert degraded.sum() >= 4
+    assert (flown.force_achieved[degraded] <= 1.0).all()
+    assert (flown.torque_achieved[degraded] < 1.0).all()
+    assert (flown.force_residual[degraded] >= 0.0).all()
+    assert bare.force_achieved[~bare.feasible].isna().all()
+    assert (bare.status[degraded] == "infeasible").all()
