@@ -7,8 +7,7 @@ a half-space minus a double cone: non-convex. Convex allocators use INNER approx
 - ``inscribed_cones``: the largest circular cone ``{F : |F| cos(gamma) <= d . F}`` inside the
   set, its axis ``d`` in the vertical plane through ``a_i``, leaning away from the sphere;
 - ``cone_generators``: ``k`` rays on that cone's surface, whose conic hull is a polyhedral
-  inner approximation of it (the QP's faces);
-- ``linearization_point``: the point a convex-concave linearisation of (12) is built at.
+  inner approximation of it (the QP's faces).
 """
 
 from __future__ import annotations
@@ -128,19 +127,3 @@ def polyhedral_faces(cones: InscribedCones, faces: int) -> np.ndarray:
     normals *= np.sign(inward)[:, :, None]
     normals /= np.linalg.norm(normals, axis=2)[:, :, None]
     return normals
-
-
-def linearization_point(problem: AllocationProblem, previous: np.ndarray | None,
-                        cones: InscribedCones, slack_force: float) -> np.ndarray:
-    """Points ``F_p`` ``(n, 3)`` to linearise (12) at (NOTES section 3).
-
-    The previous solution where a rope was taut and feasible; where a rope was slack
-    (``|F| < slack_force``), missing, or now violates (12)/(13) (the attitude moved), a
-    small force ``slack_force`` along the inscribed cone's axis, which is strictly feasible.
-    """
-    fallback = slack_force * cones.axes
-    if previous is None or previous.shape != (problem.n, 3):
-        return fallback.copy()
-    mags = np.linalg.norm(previous, axis=1)
-    ok = (mags >= slack_force) & (problem.sphere_miss(previous) <= 0.0) & (previous[:, 2] >= 0)
-    return np.where(ok[:, None], previous, fallback)

@@ -8,10 +8,13 @@
 
 ``cone="inscribed"``: ``C_i`` is the largest circular cone inside the feasible set
 (``allocation.cones.inscribed_cones``, shrunk by ``margin`` radians). ``cone="linearized"``:
-``C_i`` is the convex-concave linearisation of (12) around the previous solution ``F_p``
-(NOTES section 3), ``(a.F)^2 <= c (2 F_p.F - |F_p|^2)``, which lies inside (12) and contains
-``F_p``; ``passes`` re-linearisations per call walk towards a local optimum of the exact
-program. Both are inner approximations: their answers satisfy the ORIGINAL (12)-(13).
+``C_i`` is the convex-concave linearisation of (12) at the last answer ``F_p``, its tangent
+cone (``allocation.socp_data``: the widest circular cone inside (12), along ``F_p``'s
+direction perpendicular to ``a_i``), and the passes are the PENALTY convex-concave procedure
+(``allocation.socp_penalty``): each cone relaxed by a penalised slack, re-linearised at each
+answer until the objective stops falling (``passes="auto"``), so any start (warm, cold, or
+one the inscribed cones cannot carry) reaches a local optimum of the exact program. Both are
+inner approximations: their answers satisfy the ORIGINAL (12)-(13).
 
 Backends (``allocation.socp_clarabel``, ``allocation.socp_cvxpy``) solve the same program;
 ``allocation.socp_data`` holds the per-rope cone rows they share.
@@ -31,21 +34,15 @@ from .cones import InscribedCones, inscribed_cones
 from .errors import AllocationError
 from .problem import AllocationProblem
 from .rates import rate_options
-from .result import AllocationStatus
+from .result import Allocation, AllocationStatus
 from .socp_clarabel import BackendAnswer, ClarabelBackend
-from .socp_data import (
-    ConeRows,
-    Linearization,
-    inscribed_rows,
-    linearization,
-    linearized_rows,
-    sample_data,
-)
+from .socp_data import ConeRows, Linearization, inscribed_rows, sample_data
+from .socp_penalty import PassAnswer, PenaltySettings, penalty_passes
 from .socp_rates import solve_with_rates
 
 CONES = ("inscribed", "linearized")
 BACKENDS = ("clarabel", "cvxpy")
-SAFEGUARDS = ("cone", "point")
+AUTO = "auto"
 
 STATUS_MAP: Mapping[str, AllocationStatus] = MappingProxyType({
     "Solved": AllocationStatus.OPTIMAL,
@@ -75,35 +72,60 @@ class SOCPOptions:
     cone: str = "inscribed"
     backend: str = "clarabel"
     margin: float = 0.0
-    passes: int = 1
+    passes: int | str = AUTO
     tolerance: float = 1e-8
     max_iterations: int = 200
     slack_force: float = 1e-3
-    safeguard: str = "cone"
+    max_passes: int = 50
+    penalty: float = 10.0
+    penalty_growth: float = 2.0
+    penalty_cap: float = 1e4
+    decrease: float = 2e-5
 
     def __post_init__(self) -> None:
         checked = {
             "cone": _choice("cone", self.cone, CONES),
             "backend": _choice("backend", self.backend, BACKENDS),
             "margin": _number("margin", self.margin, 0.0, np.pi / 4, upper_open=True),
-            "passes": _integer("passes", self.passes),
+            "passes": (AUTO if self.passes == AUTO and isinstance(self.passes, str)
+                       else _integer("passes", self.passes, f"or {AUTO!r}")),
             "tolerance": _number("tolerance", self.tolerance, 0.0, 1e-3, lower_open=True),
             "max_iterations": _integer("max_iterations", self.max_iterations),
             "slack_force": _number("slack_force", self.slack_force, 0.0, np.inf,
                                    lower_open=True, upper_open=True),
-            "safeguard": _choice("safeguard", self.safeguard, SAFEGUARDS),
+            "max_passes": _integer("max_passes", self.max_passes),
+            "penalty": _number("penalty", self.penalty, 0.0, np.inf, lower_open=True,
+                               upper_open=True),
+            "penalty_growth": _number("penalty_growth", self.penalty_growth, 1.0, np.inf,
+                                      upper_open=True),
+            "penalty_cap": _number("penalty_cap", self.penalty_cap, 0.0, np.inf,
+                                   lower_open=True, upper_open=True),
+            "decrease": _number("decrease", self.decrease, 0.0, 1.0, lower_open=True,
+                                upper_open=True),
         }
+        if checked["penalty_cap"] < checked["penalty"]:
+            raise AllocationError("penalty_cap", self.penalty_cap,
+                                  f"must be >= penalty ({checked['penalty']:g})")
         for key, value in checked.items():
             object.__setattr__(self, key, value)
 
+    def penalty_settings(self) -> PenaltySettings:
+        """The penalty passes' schedule and stopping rule."""
+        return PenaltySettings(
+            passes=None if self.passes == AUTO else int(self.passes),
+            max_passes=self.max_passes, penalty=self.penalty, growth=self.penalty_growth,
+            cap=self.penalty_cap, decrease=self.decrease, slack_force=self.slack_force)
+
     def defining(self) -> dict[str, Any]:
         """``cone`` and ``backend``, then each option that differs from its default and
-        matters for this cone (``passes``, ``slack_force``, ``safeguard`` only for
-        ``linearized``)."""
+        matters for this cone (the passes, penalty and ``slack_force`` only for
+        ``linearized``; ``max_passes`` and ``decrease`` only with ``passes="auto"``)."""
         opts: dict[str, Any] = {"cone": self.cone, "backend": self.backend}
         relevant = ["margin", "tolerance", "max_iterations"]
         if self.cone == "linearized":
-            relevant += ["passes", "slack_force", "safeguard"]
+            relevant += ["passes", "slack_force", "penalty", "penalty_growth", "penalty_cap"]
+            if self.passes == AUTO:
+                relevant += ["max_passes", "decrease"]
         defaults = {f.name: f.default for f in fields(self)}
         for key in relevant:
             if getattr(self, key) != defaults[key]:
@@ -122,42 +144,57 @@ class SOCPAllocator(Allocator):
         Clarabel's own API (set up once per size, data updated in place) or a DPP cvxpy
         Problem (built once per size) solved by Clarabel.
     margin : float
-        Radians by which the inscribed cones are shrunk, in ``[0, pi/4)``.
-    passes : int
-        Convex-concave passes per call (``linearized``), ``>= 1``; each re-linearises at the
-        last answer.
+        Radians by which the inscribed cones are shrunk, in ``[0, pi/4)`` (``inscribed``;
+        ``linearized`` uses the unshrunk axes only to start ropes that have no force yet).
+    passes : "auto" or int
+        Penalty convex-concave passes per call (``linearized``); each re-linearises at the
+        last answer. ``"auto"`` (default): until the stopping rule
+        (``allocation.socp_penalty``) holds, at most ``max_passes``; an integer ``>= 1``:
+        exactly that many.
     tolerance : float
         Clarabel's feasibility and (absolute and relative) gap tolerances, in ``(0, 1e-3]``.
     max_iterations : int
         Clarabel's iteration limit, ``>= 1``.
     slack_force : float
-        N, ``> 0``; a previous force weaker than this counts as slack (``linearized``), and
-        ``safeguard="point"`` linearises at this force along the inscribed axis.
-    safeguard : "cone" | "point"
-        What a rope whose previous force was slack, missing or infeasible gets
-        (``linearized``): its inscribed cone (default; contains ``F = 0``, so a cold start
-        solves the inscribed program) or the linearisation at ``slack_force`` along the
-        inscribed axis (``cones.linearization_point``; that set excludes ``F = 0`` and
-        confines the rope to a thin slab, so a cold start can cost far more than the
-        inscribed answer).
+        N, ``> 0``; a previous force weaker than this counts as slack (``linearized``): the
+        rope's tangent cone is then taken along its inscribed cone's axis.
+    max_passes : int
+        ``>= 1``, the most passes ``passes="auto"`` makes.
+    penalty, penalty_growth, penalty_cap : float
+        The slack weight of the first pass (N of objective per N of slack, ``> 0``), its
+        factor per pass (``>= 1``) and its cap (``>= penalty``).
+    decrease : float
+        ``passes="auto"`` stops at a slack-free pass whose relative objective decrease (or
+        predicted decrease of one more pass) is at most this, in ``(0, 1)``.
     rate_weight, max_change, max_turn : float or None
         Rate-aware allocation against the previous answer (``allocation.rates``; off by
-        default); solved as second-order cones by ``allocation.socp_rates``.
+        default); solved as second-order cones by ``allocation.socp_rates`` (its passes
+        carry no slacks).
+
+    Raises
+    ------
+    AllocationError
+        For an option outside the ranges above, naming it.
     """
 
     name = "socp"
 
     def __init__(self, cone: str = "inscribed", backend: str = "clarabel", margin: float = 0.0,
-                 passes: int = 1, tolerance: float = 1e-8, max_iterations: int = 200,
-                 slack_force: float = 1e-3, safeguard: str = "cone", rate_weight: float = 0.0,
+                 passes: int | str = AUTO, tolerance: float = 1e-8, max_iterations: int = 200,
+                 slack_force: float = 1e-3, max_passes: int = 50, penalty: float = 10.0,
+                 penalty_growth: float = 2.0, penalty_cap: float = 1e4,
+                 decrease: float = 2e-5, rate_weight: float = 0.0,
                  max_change: float | None = None, max_turn: float | None = None):
         super().__init__()
         self.config = SOCPOptions(cone, backend, margin, passes, tolerance, max_iterations,
-                                    slack_force, safeguard)
+                                  slack_force, max_passes, penalty, penalty_growth,
+                                  penalty_cap, decrease)
         self.rates = rate_options(rate_weight, max_change, max_turn)
         self.constraint_set = self.config.cone
         self._backend = self._make_backend()
         self._linearization: Linearization | None = None
+        self._prices: np.ndarray | None = None
+        self._passes = 0
         self._label = super().label  # settings are frozen: compute the label once
 
     # -- options ---------------------------------------------------------------------------
@@ -178,18 +215,26 @@ class SOCPAllocator(Allocator):
 
     @property
     def last_linearization(self) -> Linearization | None:
-        """Where (12) was linearised in the last pass that produced the answer; ``None`` when
-        the answer came from the inscribed cone (``cone="inscribed"`` or the fallback)."""
+        """Where (12) was linearised in the pass that produced the answer; ``None`` when
+        there is none (``cone="inscribed"``, or no answer)."""
         return self._linearization
+
+    @property
+    def last_passes(self) -> int:
+        """Convex programs solved in the last call (penalty passes for ``linearized``, a
+        pass retried with slacks counting twice; 1 for ``inscribed``; 0 when the exact
+        infeasibility test answered)."""
+        return self._passes
 
     def warm_start(self, forces: np.ndarray) -> None:
         """Use ``forces`` ``(n, 3)`` as the previous solution: the next ``linearized`` call
-        linearises (12) around them (after ``socp_data.repair_points``)."""
+        linearises (12) at them (feasible or not)."""
         arr = np.array(forces, dtype=float)
         if arr.ndim != 2 or arr.shape[1] != 3 or not np.all(np.isfinite(arr)):
             raise AllocationError("forces", forces, "must be a finite (n, 3) array")
         arr.setflags(write=False)
         self._previous = arr
+        self._prices = None
 
     def _make_backend(self) -> Any:
         opts = self.config
@@ -202,11 +247,18 @@ class SOCPAllocator(Allocator):
     def _reset(self) -> None:
         self._backend.reset()
         self._linearization = None
+        self._prices = None
 
     # -- solving ---------------------------------------------------------------------------
+    def solve(self, problem: AllocationProblem) -> Allocation:
+        """``Allocator.solve`` (which documents it); ``last_passes`` counts its programs."""
+        self._passes = 0
+        return super().solve(problem)
+
     def _solve(self, problem: AllocationProblem) -> Outcome:
         opts = self.config
         self._linearization = None
+        self._passes = 1
         cache: list[ConeRows] = []
         cones_cache: list[InscribedCones] = []
 
@@ -221,30 +273,19 @@ class SOCPAllocator(Allocator):
             return cache[0]
 
         if opts.cone == "inscribed":
-            return self._outcome(problem, inscribed(), "inscribed cone")
+            return self._outcome(problem, inscribed(), "inscribed cone").outcome
 
-        previous = self._previous
-        best: Outcome | None = None
-        iterations = 0
-        for k in range(opts.passes):
-            lin = linearization(problem, previous, cones, opts.slack_force, opts.safeguard)
-            needs_cone = bool(np.any(problem.mask & ~lin.linearized))
-            rows = linearized_rows(problem, lin, inscribed() if needs_cone else None)
-            out = self._outcome(problem, rows, f"linearized pass {k + 1}/{opts.passes}")
-            iterations += out.iterations
-            if not out.status.found:
-                if best is not None:  # keep the last good pass
-                    return _with(best, iterations,
-                                 f"{best.message}; pass {k + 1} stopped: {out.message}")
-                fallback = self._outcome(problem, inscribed(), "inscribed cone")
-                return _with(fallback, iterations + fallback.iterations,
-                             f"linearized program not solved ({out.message}); fell back to "
-                             f"the inscribed cone: {fallback.message}")
-            best = out
-            self._linearization = lin
-            previous = out.forces
-        assert best is not None
-        return _with(best, iterations, best.message)
+        self._passes = 0
+
+        def solve(rows: ConeRows, penalty: float | None, what: str) -> PassAnswer:
+            self._passes += 1
+            return self._outcome(problem, rows, what, penalty)
+
+        result = penalty_passes(problem, self._previous, cones, opts.penalty_settings(), solve,
+                                self._prices if self._previous is not None else None)
+        self._linearization = result.linearization
+        self._prices = result.prices if result.outcome.status.found else None
+        return result.outcome
 
     def _least_residual(self, problem: AllocationProblem, force: np.ndarray | None,
                         start: np.ndarray | None) -> Outcome:
@@ -253,42 +294,51 @@ class SOCPAllocator(Allocator):
 
         return socp_least_residual(self, problem, force)
 
-    def _outcome(self, problem: AllocationProblem, rows: ConeRows, what: str) -> Outcome:
-        """Solve once with cone rows ``rows`` and read the solver's status."""
-        data = sample_data(problem, rows)
+    def _outcome(self, problem: AllocationProblem, rows: ConeRows, what: str,
+                 penalty: float | None = None) -> PassAnswer:
+        """Solve once with cone rows ``rows`` (relaxed by slacks weighted ``penalty`` unless
+        ``None``) and read the solver's status. With rate limits (``allocation.socp_rates``)
+        the program has no slacks, and its infeasibility proves nothing about (12)."""
+        data = sample_data(problem, rows, penalty)
         answer: BackendAnswer
-        if self.rates.applies(self._previous, problem.n):
-            answer = solve_with_rates(data, self.rates, self._previous, problem.mask,
-                                      self.config.tolerance, self.config.max_iterations)
+        rated = self.rates.applies(self._previous, problem.n)
+        if rated:
+            answer = solve_with_rates(sample_data(problem, rows), self.rates, self._previous,
+                                      problem.mask, self.config.tolerance,
+                                      self.config.max_iterations)
         else:
             answer = self._backend.solve(data)
         status = STATUS_MAP.get(answer.status.split(" ")[0], AllocationStatus.FAILED)
         text = (f"{what}, {self.config.backend}/Clarabel {answer.status} after "
                 f"{answer.iterations} iterations")
+        if rated and penalty is not None and status is AllocationStatus.INFEASIBLE:
+            status = AllocationStatus.FAILED  # the rate bounds, not (10)-(13) alone
+            text += " (rate-limited, without slacks)"
         if answer.retried_after is not None:
             text += f" (retried with iterative refinement after {answer.retried_after})"
         forces = answer.forces
         if forces is not None and not problem.mask.all():
             forces = np.where(problem.mask[:, None], forces, 0.0)
         if status is AllocationStatus.FAILED and forces is not None and np.all(
-                np.isfinite(forces)) and _usable(problem, rows, forces):
+                np.isfinite(forces)) and _usable(problem, rows, forces, answer.slacks):
             status = AllocationStatus.INACCURATE
             text += f"; its last iterate meets the constraints to {USABLE_TOLERANCE:g}"
         if not status.found:
             forces = None
-        return Outcome(forces, status, answer.iterations, text, cost=answer.cost)
+        return PassAnswer(Outcome(forces, status, answer.iterations, text, cost=answer.cost),
+                          answer.slacks, answer.prices)
 
 
-def _with(out: Outcome, iterations: int, message: str) -> Outcome:
-    return Outcome(out.forces, out.status, iterations, message, out.cost)
-
-
-def _usable(problem: AllocationProblem, rows: ConeRows, forces: np.ndarray) -> bool:
-    """Whether ``forces`` meet (10), (13), the bounds and their own cone to
+def _usable(problem: AllocationProblem, rows: ConeRows, forces: np.ndarray,
+            slacks: np.ndarray | None) -> bool:
+    """Whether ``forces`` meet (10), (13), the bounds and their own (relaxed) cone to
     ``USABLE_TOLERANCE`` relative to the wrench."""
     scale = USABLE_TOLERANCE * max(1.0, float(np.abs(problem.wrench).max()))
     viol = problem.violations(forces)
-    own = rows.slack(forces)[problem.mask]
+    own = rows.slack(forces)
+    if slacks is not None:
+        own = own + np.maximum(slacks, 0.0)
+    own = own[problem.mask]
     return (viol.equality <= scale and viol.upward <= scale and viol.bound <= scale
             and (own.size == 0 or float(own.min()) >= -scale))
 
@@ -314,7 +364,8 @@ def _number(field: str, value: object, low: float, high: float, *, lower_open: b
     return number
 
 
-def _integer(field: str, value: object) -> int:
+def _integer(field: str, value: object, alternative: str = "") -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise AllocationError(field, value, "must be an integer >= 1")
+        raise AllocationError(field, value, " ".join(filter(None, ["must be an integer >= 1",
+                                                                    alternative])))
     return int(value)

@@ -1,14 +1,17 @@
 """The ``socp`` allocator's "clarabel" backend: Clarabel's own API, set up once per size.
 
-Variables ``x = (t_1, ..., t_n, F_1, ..., F_n)`` ``(4n,)``; Clarabel's form is
-``min q.x  s.t.  b - A x in K``:
+Variables ``x = (t_1, ..., t_n, F_1, ..., F_n)`` ``(4n,)``, or with slacks (the penalty
+convex-concave passes, ``SampleData.penalty`` set) ``x = (t, sigma_1, ..., sigma_n, F)``
+``(5n,)``; Clarabel's form is ``min q.x  s.t.  b - A x in K``:
 
     rows 0..5          ZeroCone(6)        E F = (f, tau)                              (10)
     rows 6..6+n        Nonnegative(n)     F_iz >= 0                                   (13)
     rows ..+n          Nonnegative(n)     g_i t_i <= u_i  (the bound on |F_i|)
+    [rows ..+n         Nonnegative(n)     sigma_i >= 0]
     then n x SOC(4)                       |F_i| <= t_i  (epigraph of (14))
-    then n x SOC(3)                       G_i F_i + h_i in SOC(3)  (inner approx. of (12))
-    objective          q = (1, 0)         sum_i t_i                                   (14)
+    then n x SOC(3)                       G_i F_i + h_i [+ (sigma_i, 0, 0)] in SOC(3)
+                                          (inner approx. of (12) [relaxed by its slack])
+    objective          q = (1, [p,] 0)    sum_i t_i [+ p sum_i sigma_i]               (14)
                        P = diag(0, w I)   + w/2 sum_i |F_i|^2 (the problem's tie-break)
 
 The sparsity pattern depends only on ``n``: inactive ropes zero their coefficients (and
@@ -41,14 +44,19 @@ from .socp_data import SampleData
 @dataclass(frozen=True)
 class BackendAnswer:
     """One solve: ``forces`` ``(n, 3)`` or ``None``, the solver's ``status`` text,
-    ``iterations`` (both attempts) and the optimal value ``cost`` (``sum t_i``, NaN if none);
-    ``retried_after``: the first attempt's status when it was retried (``RETRY_ON``)."""
+    ``iterations`` (both attempts) and the optimal value ``cost`` (``sum t_i`` plus the
+    tie-break, without the slack penalty; NaN if none); ``retried_after``: the first
+    attempt's status when it was retried (``RETRY_ON``); ``slacks`` ``(n,)`` N, the cone
+    slacks when the program had them (else ``None``); ``prices`` ``(6,)``: the multipliers
+    of (10), N of objective per N (N m) of wrench (``None`` if none)."""
 
     forces: np.ndarray | None
     status: str
     iterations: int
     cost: float
     retried_after: str | None = None
+    slacks: np.ndarray | None = None
+    prices: np.ndarray | None = None
 
 
 RETRY_ON = frozenset({"AlmostSolved", "AlmostPrimalInfeasible", "InsufficientProgress",
@@ -124,13 +132,18 @@ class _Layout:
     are listed below); ``order`` maps triplet order to CSC order.
     """
 
-    def __init__(self, n: int):
+    def __init__(self, n: int, slacks: bool = False):
         self.n = n
+        self.slacks = slacks
         ropes = np.arange(n)
         tcol = ropes  # (n,) column of t_i
-        fcol = n + 3 * ropes[:, None] + np.arange(3)[None, :]  # (n, 3) column of F_ik
+        scol = n + ropes  # (n,) column of sigma_i (with slacks)
+        f0 = 2 * n if slacks else n
+        self.f0 = f0
+        self.width = f0 + 3 * n
+        fcol = f0 + 3 * ropes[:, None] + np.arange(3)[None, :]  # (n, 3) column of F_ik
         up0, bnd0 = 6, 6 + n
-        epi0 = 6 + 2 * n
+        epi0 = 6 + (3 if slacks else 2) * n
         cone0 = epi0 + 4 * n
         self.m = cone0 + 3 * n
         rows, cols = [], []
@@ -138,7 +151,7 @@ class _Layout:
         # (k, j) = row j of (f, tau) against F_ik
         kk, jj = np.meshgrid(np.arange(3), np.arange(6), indexing="ij")
         rows.append(np.tile(jj.ravel(), n))
-        cols.append((n + 3 * ropes[:, None] + kk.ravel()[None, :]).ravel())
+        cols.append((f0 + 3 * ropes[:, None] + kk.ravel()[None, :]).ravel())
         # (13) F_iz >= 0
         rows.append(up0 + ropes)
         cols.append(fcol[:, 2])
@@ -153,12 +166,17 @@ class _Layout:
         # approximation SOC(3): dense 3 x 3 block per rope, entry (j, k) -> row j, column k
         jj, kk = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
         rows.append((cone0 + 3 * ropes[:, None, None] + jj[None]).ravel())
-        cols.append((n + 3 * ropes[:, None, None] + kk[None]).ravel())
+        cols.append((f0 + 3 * ropes[:, None, None] + kk[None]).ravel())
+        names = ["equality", "up", "bound", "epi_t", "epi_f", "cone"]
+        if slacks:
+            # sigma_i >= 0, and sigma_i in the first row of rope i's approximation cone
+            rows += [bnd0 + n + ropes, cone0 + 3 * ropes]
+            cols += [scol, scol]
+            names += ["slack_sign", "slack_cone"]
         sizes = [len(r) for r in rows]
         self.slices = {}
         start = 0
-        for name, size in zip(("equality", "up", "bound", "epi_t", "epi_f", "cone"),
-                              sizes, strict=True):
+        for name, size in zip(names, sizes, strict=True):
             self.slices[name] = slice(start, start + size)
             start += size
         self.nnz = start
@@ -166,18 +184,24 @@ class _Layout:
         cols_all = np.concatenate(cols)
         self.order = np.lexsort((rows_all, cols_all))
         self.indices = rows_all[self.order].astype(np.int64)
-        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(cols_all, minlength=4 * n))])
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(cols_all,
+                                                                 minlength=self.width))])
         # the value buffer in triplet order, constant blocks filled once
         self.values = np.zeros(self.nnz)
         self.values[self.slices["epi_t"]] = -1.0
         self.values[self.slices["epi_f"]] = -1.0
+        if slacks:
+            self.values[self.slices["slack_sign"]] = -1.0
+            self.values[self.slices["slack_cone"]] = -1.0
         self.b = np.zeros(self.m)
         self.b_wrench = slice(0, 6)
         self.b_up = slice(up0, up0 + n)
         self.b_bound = slice(bnd0, bnd0 + n)
         self.b_cone = slice(cone0, cone0 + 3 * n)
-        self.q = np.concatenate([np.ones(n), np.zeros(3 * n)])
-        self.cones = ([clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(2 * n)]
+        self.q = np.zeros(self.width)
+        self.q[:n] = 1.0
+        self.cones = ([clarabel.ZeroConeT(6),
+                       clarabel.NonnegativeConeT((3 if slacks else 2) * n)]
                       + [clarabel.SecondOrderConeT(4) for _ in range(n)]
                       + [clarabel.SecondOrderConeT(3) for _ in range(n)])
 
@@ -197,14 +221,39 @@ class _Layout:
         b[self.b_cone] = data.rows.offsets.ravel()
         return v[self.order], b
 
+    def objective(self, penalty: float | None) -> np.ndarray:
+        """``q`` ``(width,)`` with the slack ``penalty`` (ignored without slacks)."""
+        if self.slacks:
+            self.q[self.n:2 * self.n] = penalty
+        return self.q
+
+    def quadratic(self, weight: float) -> np.ndarray:
+        """The diagonal of ``P`` ``(width,)``: ``weight`` on the force columns."""
+        diag = np.zeros(self.width)
+        diag[self.f0:] = weight
+        return diag
+
     def matrix(self, nzval: np.ndarray) -> sp.csc_matrix:
-        return sp.csc_matrix((nzval, self.indices, self.indptr), shape=(self.m, 4 * self.n))
+        return sp.csc_matrix((nzval, self.indices, self.indptr), shape=(self.m, self.width))
+
+
+class _Workspace:
+    """One kind of program (with or without slacks) for one size: its layout, Clarabel's
+    solver and the objective data last written into it."""
+
+    def __init__(self, layout: _Layout):
+        self.layout = layout
+        self.solver: clarabel.DefaultSolver | None = None
+        self.quadratic = 0.0
+        self.penalty: float | None = None
 
 
 class ClarabelBackend:
     """Clarabel's ``DefaultSolver`` kept between samples of the same size.
 
-    ``setups`` counts how many times a solver was built (once per size change or reset).
+    ``setups`` counts how many times a solver was built: once per size and kind of program
+    (without slacks, and with them for the penalty passes), and again after a size change
+    or reset.
     """
 
     name = "clarabel"
@@ -213,9 +262,8 @@ class ClarabelBackend:
         self.tolerance = tolerance
         self.max_iterations = max_iterations
         self.setups = 0
-        self._layout: _Layout | None = None
-        self._solver: clarabel.DefaultSolver | None = None
-        self._quadratic = 0.0
+        self._spaces: dict[bool, _Workspace] = {}
+        self._n: int | None = None
 
     def settings(self, retry: bool = False) -> clarabel.DefaultSettings:
         settings = clarabel.DefaultSettings()
@@ -227,42 +275,72 @@ class ClarabelBackend:
         return settings
 
     def reset(self) -> None:
-        self._layout = None
-        self._solver = None
+        self._spaces = {}
+        self._n = None
 
     def solve(self, data: SampleData) -> BackendAnswer:
         n = data.n
-        if self._layout is None or self._layout.n != n:
-            self._layout = _Layout(n)
-            self._solver = None
-        layout = self._layout
+        slacks = data.penalty is not None
+        if self._n != n:
+            self._spaces = {}
+            self._n = n
+        space = self._spaces.get(slacks)
+        if space is None:
+            space = self._spaces[slacks] = _Workspace(_Layout(n, slacks))
+        layout = space.layout
         nzval, b = layout.fill(data)
-        if self._solver is None:
+        if space.solver is None:
             # P keeps its diagonal pattern on the F columns even when the tie-break is 0
-            diag = np.r_[np.zeros(n), np.full(3 * n, data.quadratic)]
-            p = sp.csc_matrix((diag, np.arange(4 * n), np.arange(4 * n + 1)),
-                              shape=(4 * n, 4 * n))
-            self._solver = clarabel.DefaultSolver(p, layout.q, layout.matrix(nzval), b,
-                                                  layout.cones, self.settings())
-            if not self._solver.is_data_update_allowed():
+            width = layout.width
+            p = sp.csc_matrix((layout.quadratic(data.quadratic), np.arange(width),
+                               np.arange(width + 1)), shape=(width, width))
+            space.solver = clarabel.DefaultSolver(p, layout.objective(data.penalty).copy(),
+                                                  layout.matrix(nzval), b, layout.cones,
+                                                  self.settings())
+            if not space.solver.is_data_update_allowed():
                 raise RuntimeError("Clarabel refuses data updates with these settings")
-            self._quadratic = data.quadratic
+            space.quadratic = data.quadratic
+            space.penalty = data.penalty
             self.setups += 1
-        elif data.quadratic != self._quadratic:
-            self._solver.update(P=np.r_[np.zeros(n), np.full(3 * n, data.quadratic)],
-                                A=nzval, b=b)
-            self._quadratic = data.quadratic
         else:
-            self._solver.update(A=nzval, b=b)
-        sol = self._solver.solve()
+            update: dict[str, np.ndarray] = {"A": nzval, "b": b}
+            if data.quadratic != space.quadratic:
+                update["P"] = layout.quadratic(data.quadratic)
+                space.quadratic = data.quadratic
+            if slacks and data.penalty != space.penalty:
+                update["q"] = layout.objective(data.penalty).copy()
+                space.penalty = data.penalty
+            space.solver.update(**update)
+        solver = space.solver
+        sol = solver.solve()
         status, iterations, first = str(sol.status), int(sol.iterations), None
         if status in RETRY_ON:
             first = status
-            self._solver.update(settings=self.settings(retry=True))
-            sol = self._solver.solve()
-            self._solver.update(settings=self.settings())
+            solver.update(settings=self.settings(retry=True))
+            sol = solver.solve()
+            solver.update(settings=self.settings())
             status, iterations = str(sol.status), iterations + int(sol.iterations)
         x = np.asarray(sol.x)
-        forces = x[n:].reshape(n, 3) * data.scale if x.shape == (4 * n,) else None
-        return BackendAnswer(forces=forces, status=status, iterations=iterations,
-                             cost=float(sol.obj_val) * data.scale, retried_after=first)
+        return answer(x, layout.f0, data, status, iterations, float(sol.obj_val), first,
+                      np.asarray(sol.z)[:6])
+
+
+def answer(x: np.ndarray, f0: int, data: SampleData, status: str, iterations: int,
+           value: float, retried_after: str | None = None,
+           prices: np.ndarray | None = None) -> BackendAnswer:
+    """A ``BackendAnswer`` from the scaled solution ``x`` (``t``, [``sigma``,] ``F`` from
+    column ``f0``), the scaled optimal ``value`` and the multipliers ``prices`` of (10) in
+    Clarabel's sign (``q + A^T z = 0``); both backends read theirs through it."""
+    n = data.n
+    if x is None or x.shape != (f0 + 3 * n,):
+        return BackendAnswer(None, status, iterations, float("nan"), retried_after)
+    forces = x[f0:].reshape(n, 3) * data.scale
+    slacks = None
+    if data.penalty is not None:
+        slacks = x[n:2 * n] * data.scale
+        value -= data.penalty * float(x[n:2 * n].sum())
+    if prices is not None:
+        prices = -np.array(prices, dtype=float)  # d(objective) / d(wrench)
+    return BackendAnswer(forces=forces, status=status, iterations=iterations,
+                         cost=value * data.scale, retried_after=retried_after, slacks=slacks,
+                         prices=prices)

@@ -3,8 +3,9 @@
 The same program as ``allocation.socp_clarabel`` (its docstring lists the rows), written
 with cvxpy parameters for everything that changes between samples: the equality matrix of
 (10) (tie-point arms, inactive ropes' columns zeroed), the wrench, the bound rows and each
-rope's cone rows ``G_i F_i + h_i in SOC(3)`` (inscribed cone or linearisation data). The
-Problem is built and checked to be DPP once per ``n`` (``builds`` counts it); a sample only
+rope's cone rows ``G_i F_i + h_i in SOC(3)`` (inscribed cone or linearisation data) and,
+for the penalty passes, the slack weight. The Problem is built and checked to be DPP once
+per ``n`` and kind (with or without slacks; ``builds`` counts it); a sample only
 sets parameter values and calls ``solve`` with Clarabel, so cvxpy reuses its compiled
 canonicalisation and (``warm_start=True``, presolve off) updates Clarabel's data in place.
 """
@@ -16,7 +17,7 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from .socp_clarabel import RETRY_ON, RETRY_SETTINGS, BackendAnswer, solver_settings
+from .socp_clarabel import RETRY_ON, RETRY_SETTINGS, BackendAnswer, answer, solver_settings
 from .socp_data import SampleData
 
 _CVXPY_TO_TEXT = {
@@ -33,12 +34,15 @@ _CVXPY_TO_TEXT = {
 
 
 class _Program:
-    """The parametrised Problem for ``n`` ropes."""
+    """The parametrised Problem for ``n`` ropes, with cone slacks or without."""
 
-    def __init__(self, n: int):
+    def __init__(self, n: int, slacks: bool = False):
         self.n = n
+        self.slacks = slacks
         self.x = cp.Variable(3 * n, name="forces")
         self.t = cp.Variable(n, name="magnitudes")
+        self.sigma = cp.Variable(n, name="slacks") if slacks else None
+        self.penalty = cp.Parameter(nonneg=True, name="penalty") if slacks else None
         self.equality = cp.Parameter((6, 3 * n), name="equality_matrix")
         self.wrench = cp.Parameter(6, name="wrench")
         self.columns = cp.Parameter(n, name="columns")
@@ -55,11 +59,18 @@ class _Program:
             self.equality @ self.x == self.wrench,  # (10)
             cp.multiply(self.columns, forces[:, 2]) >= -self.upward_value,  # (13)
             cp.multiply(self.bound_gain, self.t) <= self.bound_value,
+        ]
+        objective = cp.sum(self.t)  # (14)
+        if slacks:
+            s[0] = s[0] + self.sigma  # each rope's approximation relaxed by its slack
+            constraints.append(self.sigma >= 0)
+            objective = objective + self.penalty * cp.sum(self.sigma)
+        constraints += [
             cp.SOC(self.t, forces, axis=1),  # |F_i| <= t_i, epigraph of (14)
             cp.SOC(s[0], cp.vstack([s[1], s[2]]), axis=0),  # inner approximation of (12)
         ]
-        # (14), plus the problem's tie-break w/2 sum |F_i|^2
-        objective = cp.sum(self.t) + 0.5 * self.quadratic * cp.sum_squares(self.x)
+        # plus the problem's tie-break w/2 sum |F_i|^2
+        objective = objective + 0.5 * self.quadratic * cp.sum_squares(self.x)
         self.problem = cp.Problem(cp.Minimize(objective), constraints)
         if not self.problem.is_dpp():
             raise RuntimeError("the socp cvxpy program is not DPP")
@@ -86,10 +97,13 @@ class _Program:
             g.value = data.rows.gains[:, j, :]
         self.offsets.value = data.rows.offsets.T
         self.quadratic.value = data.quadratic
+        if self.penalty is not None:
+            self.penalty.value = data.penalty
 
 
 class CvxpyBackend:
-    """cvxpy + Clarabel, the Problem kept between samples of the same size."""
+    """cvxpy + Clarabel, the Problems (without slacks and with them) kept between samples of
+    the same size."""
 
     name = "cvxpy"
 
@@ -97,23 +111,29 @@ class CvxpyBackend:
         self.tolerance = tolerance
         self.max_iterations = max_iterations
         self.builds = 0
+        self._programs: dict[bool, _Program] = {}
         self._program: _Program | None = None
         self._options = solver_settings(tolerance, max_iterations)
         del self._options["verbose"]  # cvxpy sets it from its own argument
 
     @property
     def problem(self) -> cp.Problem | None:
-        """The parametrised cvxpy Problem of the current size, or ``None``."""
+        """The parametrised cvxpy Problem used last, or ``None``."""
         return None if self._program is None else self._program.problem
 
     def reset(self) -> None:
+        self._programs = {}
         self._program = None
 
     def solve(self, data: SampleData) -> BackendAnswer:
         n = data.n
-        if self._program is None or self._program.n != n:
-            self._program = _Program(n)
+        slacks = data.penalty is not None
+        if any(prog.n != n for prog in self._programs.values()):
+            self._programs = {}
+        if slacks not in self._programs:
+            self._programs[slacks] = _Program(n, slacks)
             self.builds += 1
+        self._program = self._programs[slacks]
         prog = self._program
         prog.set(data)
         answer = self._attempt(data, self._options)
@@ -134,14 +154,16 @@ class CvxpyBackend:
         except cp.error.SolverError as exc:
             return BackendAnswer(None, f"NumericalError ({exc})", 0, float("nan"))
         status = _clarabel_status(prog.problem)
-        iterations = prog.problem.solver_stats.num_iters or 0
-        x = prog.x.value
-        forces = (None if x is None
-                  else np.asarray(x, dtype=float).reshape(data.n, 3) * data.scale)
+        iterations = int(prog.problem.solver_stats.num_iters or 0)
         value = prog.problem.value
-        cost = (float(value) * data.scale if value is not None and np.isfinite(value)
-                else float("nan"))
-        return BackendAnswer(forces=forces, status=status, iterations=int(iterations), cost=cost)
+        value = float(value) if value is not None and np.isfinite(value) else float("nan")
+        parts = [prog.t, prog.sigma, prog.x] if prog.slacks else [prog.t, prog.x]
+        if any(v.value is None for v in parts):
+            return BackendAnswer(None, status, iterations, float("nan"))
+        x = np.concatenate([np.asarray(v.value, dtype=float) for v in parts])
+        dual = prog.problem.constraints[0].dual_value
+        return answer(x, x.shape[0] - 3 * data.n, data, status, iterations, value,
+                      prices=None if dual is None else dual)
 
 
 def _clarabel_status(problem: cp.Problem) -> str:

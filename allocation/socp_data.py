@@ -7,18 +7,29 @@ so both cones (and a mix of them across ropes) share one sparsity pattern:
 - inscribed cone ``|F| cos(gamma) <= d . F`` (``allocation.cones.inscribed_cones``), with
   ``(d, b1, b2)`` an orthonormal frame: ``G = [sin(gamma) d; cos(gamma) b1; cos(gamma) b2]``,
   ``h = 0``;
-- convex-concave linearisation of (12) around ``F_p`` (NOTES section 3):
-  ``(a.F)^2 <= c (2 F_p.F - |F_p|^2)``, ``c = |a|^2 - r^2``. With ``m = |F_p|``,
-  ``e = F_p / m`` and ``a_hat = a / sqrt(c)`` it reads ``(e.F)^2 - (e.F - m)^2 >=
-  (a_hat.F)^2``, i.e. ``G = [e; a_hat; e]``, ``h = (0, 0, -m)``. The right side
-  under-estimates ``c |F|^2`` (it is its tangent plane at ``F_p``), so the set lies inside
-  (12), and it contains ``F_p`` whenever ``F_p`` satisfies (12).
+- tangent cone of (12), the convex-concave linearisation. (12) says the angle between
+  ``F`` and the line of ``a`` is at least ``beta = asin(r / |a|)``: with ``a_hat = a / |a|``
+  it is the difference of convex functions ``(r / |a|) |F| - |a_hat x F| <= 0``. Replacing
+  the concave part ``-|a_hat x F|`` by its tangent at ``F_p`` (``|a_hat x F| >= w . F``,
+  ``w`` the unit part of ``F_p`` perpendicular to ``a``) gives the convex
+  ``(r / |a|) |F| <= w . F``: the circular cone of axis ``w`` and half-angle ``pi/2 - beta``,
+  the widest cone inside (12) (it touches both nappes of the excluded double cone). With
+  ``k = sqrt(c) / r``, ``c = |a|^2 - r^2``: ``G = [k w; a_hat; a_hat x w]``, ``h = 0``. It
+  lies inside (12) WHATEVER ``F_p`` is, contains the whole ray of ``F_p`` when ``F_p``
+  satisfies (12), and touches (12)'s boundary along it. (NOTES' split ``(a.F)^2 <= c (2
+  F_p.F - |F_p|^2)`` linearises the same constraint written as a difference of quadratics;
+  its set contains only ``F_p`` itself on the ray of a boundary point and is empty-ish at a
+  slack rope, so its iterations crawl and a rope slack at the start never joins in.)
 
-Ropes whose previous force was slack, missing or no longer feasible are either linearised
-at a small force along the inscribed axis (``cones.linearization_point``, ``safeguard =
-"point"``) or given the inscribed cone itself (``safeguard = "cone"``; it contains
-``F = 0``, the linearised set does not). Out-of-service ropes get vacuous rows
-(``sample_data``).
+A rope whose previous force was slack, missing or along ``a`` takes the tangent cone whose
+axis is the perpendicular part of its inscribed cone's axis: that cone contains the whole
+inscribed cone (both axes lie in the vertical plane of ``a`` and the inscribed cone clears
+the same nappes), so a cold pass is never worse than the inscribed program. Out-of-service
+ropes get vacuous rows (``sample_data``).
+
+The penalty convex-concave procedure (``allocation.socp_penalty``) relaxes each rope's
+tangent cone by a slack ``sigma_i >= 0`` (N) on its first row, ``|(s_i1, s_i2)| <= s_i0 +
+sigma_i``, and adds ``penalty * sum sigma_i`` to the objective (``SampleData.penalty``).
 
 Forces are in N, torques in N m, the cone offsets ``h`` in N; ``sample_data`` divides all
 of them by one scale so that the solver sees numbers of order one.
@@ -31,17 +42,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cones import InscribedCones, linearization_point
-from .problem import AllocationProblem
+from .cones import InscribedCones
+from .problem import AllocationProblem, cross_rows
 
 _VACUOUS = np.array([1.0, 0.0, 0.0])
 _VACUOUS.setflags(write=False)
 """Cone rows ``s = (1, 0, 0)``: strictly inside SOC(3) whatever the force."""
 
-REPAIR_ANGLE = 1e-9
-"""Radians by which a repaired linearisation point clears the excluded cone of (12): just
-enough to pass a strict test despite rounding, small enough not to move the point (the
-linearised set lies inside (12) whatever the point; a feasible point keeps it non-empty)."""
+PERPENDICULAR_FLOOR = 1e-9
+"""A previous force whose part perpendicular to ``a_i`` is below this fraction of its size
+gives no tangent direction (it lies along the excluded cone's axis)."""
+BREAK_TOLERANCE = 1e-6
+"""A previous force whose miss of (12) (``AllocationProblem.sphere_miss``) exceeds this
+fraction of its size breaks (12) (answers on (12)'s boundary miss by about 1e-9)."""
 
 
 @dataclass(frozen=True)
@@ -59,24 +72,25 @@ class ConeRows:
 
 @dataclass(frozen=True)
 class Linearization:
-    """Where (12) was linearised: ``points`` ``(n, 3)`` and ``linearized`` ``(n,)`` bool.
+    """Where (12) was linearised: the tangent cone of rope i has axis ``directions[i]``.
 
-    Ropes with ``linearized[i]`` false carried the inscribed cone instead.
+    - ``points`` ``(n, 3)``: the forces it was built at (the previous answer; zeros where
+      there was none);
+    - ``directions`` ``(n, 3)``: unit, perpendicular to ``a_i``;
+    - ``from_previous`` ``(n,)`` bool: the direction came from ``points`` or, for a slack
+      rope, from the multipliers of (10) (else from the inscribed cone's axis).
     """
 
     points: np.ndarray
-    linearized: np.ndarray
+    directions: np.ndarray
+    from_previous: np.ndarray
 
     def gap(self, problem: AllocationProblem, forces: np.ndarray) -> np.ndarray:
-        """``c (2 F_p.F - |F_p|^2) - (a.F)^2`` per rope ``(n,)`` (N^2 m^2); ``>= 0`` inside.
-
-        NaN for ropes that were not linearised.
-        """
-        pts = self.points
-        lin = (problem.cone_slack * (2.0 * np.einsum("ij,ij->i", pts, forces)
-                                     - np.einsum("ij,ij->i", pts, pts))
-               - np.einsum("ij,ij->i", problem.axes, forces) ** 2)
-        return np.where(self.linearized, lin, np.nan)
+        """``w_i . F_i - (r / |a_i|) |F_i|`` per rope ``(n,)``, N; ``>= 0`` inside the
+        tangent cone (and then (12) holds)."""
+        mags = np.sqrt(np.einsum("ij,ij->i", forces, forces))
+        return (np.einsum("ij,ij->i", self.directions, forces)
+                - problem.sphere_radius / problem.axis_norms * mags)
 
 
 @dataclass(frozen=True)
@@ -97,7 +111,10 @@ class SampleData:
       divided by it, so the program is solved for ``F / scale`` with data of order one
       (Clarabel then needs no equilibration, which a data update would leave stale);
     - ``quadratic``: the weight of ``1/2 sum |F_i / scale|^2`` in the scaled objective,
-      ``tie_break * scale`` (the problem's tie-break, see ``AllocationProblem``).
+      ``tie_break * scale`` (the problem's tie-break, see ``AllocationProblem``);
+    - ``penalty``: ``None`` for the program without slacks (the inscribed cones), else the
+      weight of ``sum sigma_i`` (each rope's slack on its cone, module docstring), per N of
+      slack in N of objective.
     """
 
     arms: np.ndarray
@@ -109,15 +126,18 @@ class SampleData:
     rows: ConeRows
     scale: float
     quadratic: float = 0.0
+    penalty: float | None = None
 
     @property
     def n(self) -> int:
         return self.arms.shape[0]
 
 
-def sample_data(problem: AllocationProblem, rows: ConeRows) -> SampleData:
-    """The backend data of ``problem`` with cone rows ``rows`` (in N, unscaled); the scale
-    is the largest force component asked (at least 1 N)."""
+def sample_data(problem: AllocationProblem, rows: ConeRows,
+                penalty: float | None = None) -> SampleData:
+    """The backend data of ``problem`` with cone rows ``rows`` (in N, unscaled) and the
+    slack ``penalty`` (``None``: no slacks); the scale is the largest force component asked
+    (at least 1 N)."""
     mask = problem.mask
     bounded = np.isfinite(problem.bounds) & mask
     scale = max(1.0, float(np.abs(problem.force).max()))
@@ -136,6 +156,7 @@ def sample_data(problem: AllocationProblem, rows: ConeRows) -> SampleData:
         rows=ConeRows(gains=gains, offsets=offsets),
         scale=scale,
         quadratic=problem.tie_break * scale,
+        penalty=penalty,
     )
 
 
@@ -175,82 +196,71 @@ def inscribed_rows(cones: InscribedCones) -> ConeRows:
     return ConeRows(gains=gains, offsets=np.zeros((n, 3)))
 
 
-def linearized_rows(problem: AllocationProblem, lin: Linearization,
-                    fallback: ConeRows | None) -> ConeRows:
-    """Rows of the linearisation of (12) at ``lin.points`` (NOTES section 3), with
-    ``fallback``'s rows for the ropes not linearised (``None`` when every rope in service
-    is linearised; out-of-service rows are overwritten by ``sample_data`` anyway)."""
-    pts = lin.points
-    mags = np.sqrt(np.einsum("ij,ij->i", pts, pts))
-    use = lin.linearized & (mags > 0.0)
-    e = pts / np.where(use, mags, 1.0)[:, None]
-    gains = np.empty((pts.shape[0], 3, 3))
-    gains[:, 0, :] = e
-    gains[:, 1, :] = problem.axes / np.sqrt(problem.cone_slack)[:, None]
-    gains[:, 2, :] = e
-    offsets = np.zeros_like(pts)
-    offsets[:, 2] = -mags
-    if fallback is None:
-        return ConeRows(gains=gains, offsets=offsets)
-    return ConeRows(gains=np.where(use[:, None, None], gains, fallback.gains),
-                    offsets=np.where(use[:, None], offsets, fallback.offsets))
-
-
-def repair_points(problem: AllocationProblem, previous: np.ndarray,
-                  angle: float = REPAIR_ANGLE) -> tuple[np.ndarray, np.ndarray]:
-    """``previous`` ``(n, 3)`` with each force that (just) breaks (12) turned away from the
-    excluded cone until its angle to the cone's axis is ``asin(r/|a_i|) + angle``; and
-    whether each (repaired) force satisfies (12) ``(n,)`` bool.
-
-    The magnitude is kept. An optimum of the exact program lies ON (12)'s boundary, so the
-    attitude change of one sample (or the solver's tolerance) often puts it a hair outside;
-    turning it back keeps it usable as a linearisation point. Forces along the axis itself
-    cannot be turned (they are reported as not satisfying (12)).
-    """
+def tangent_rows(problem: AllocationProblem, lin: Linearization) -> ConeRows:
+    """The tangent cones of (12) along ``lin.directions`` as SOC(3) rows (module docstring):
+    ``G = [k w; a_hat; a_hat x w]``, ``k = sqrt(c) / r``, ``h = 0``."""
     unit = problem.axes / problem.axis_norms[:, None]
-    along = np.einsum("ij,ij->i", unit, previous)
-    perp = previous - along[:, None] * unit
-    perp_norm = np.sqrt(np.einsum("ij,ij->i", perp, perp))
-    beta = np.arcsin(problem.sphere_radius / problem.axis_norms)
-    # angle to the nearer nappe axis (+a or -a); (12) holds when it is >= beta
-    alpha = np.arctan2(perp_norm, np.abs(along))
-    turnable = perp_norm > 1e-12 * (np.abs(along) + perp_norm)
-    fix = (alpha < beta + 0.5 * angle) & turnable
-    if not fix.any():
-        return previous, alpha >= beta
-    mags = np.hypot(along, perp_norm)
-    target = beta + angle
-    sign = np.where(along >= 0.0, 1.0, -1.0)
-    w = perp / np.where(fix, perp_norm, 1.0)[:, None]
-    turned = mags[:, None] * ((np.cos(target) * sign)[:, None] * unit
-                              + np.sin(target)[:, None] * w)
-    return np.where(fix[:, None], turned, previous), (alpha >= beta) | fix
+    w = lin.directions
+    gains = np.empty((problem.n, 3, 3))
+    gains[:, 0, :] = (np.sqrt(problem.cone_slack) / problem.sphere_radius)[:, None] * w
+    gains[:, 1, :] = unit
+    gains[:, 2, :] = cross_rows(unit, w)
+    return ConeRows(gains=gains, offsets=np.zeros((problem.n, 3)))
+
+
+def rope_prices(problem: AllocationProblem, prices: np.ndarray) -> np.ndarray:
+    """``g_i = y_f + y_tau x (R p_i)`` ``(n, 3)``: what a unit force on rope i is worth
+    through (10), for the multipliers ``prices = (y_f, y_tau)`` ``(6,)``."""
+    return prices[:3] + cross_rows(np.broadcast_to(prices[3:], problem.arms.shape),
+                                   problem.arms)
 
 
 def linearization(problem: AllocationProblem, previous: np.ndarray | None,
                   cones: Callable[[], InscribedCones], slack_force: float,
-                  safeguard: str) -> Linearization:
-    """Where to linearise (12) this pass (NOTES section 3).
+                  prices: np.ndarray | None = None) -> Linearization:
+    """Where to linearise (12) this pass: the tangent cone along each previous force
+    (module docstring).
 
-    Taut previous forces (``>= slack_force``, repaired by ``repair_points``) that satisfy
-    (12)-(13) are used as they are. The others (slack, missing, infeasible) follow
-    ``safeguard``: ``"point"`` linearises at ``slack_force`` along the inscribed axis
-    (``cones.linearization_point``); ``"cone"`` gives the rope its inscribed cone.
-    Inactive ropes are never linearised. ``cones`` is called only when the inscribed cones
-    are needed.
+    A rope whose previous force is at least ``slack_force`` N and not along ``a_i`` takes
+    that force's direction perpendicular to ``a_i`` (the tangent cone lies inside (12)
+    whatever the force). When the multipliers ``prices`` ``(6,)`` of (10) are known, a
+    slack rope, and a rope whose force breaks (12), take the direction of their worth
+    ``rope_prices`` instead: the tangent cone nearest to where a pull would lower the
+    objective most. (A slack rope's ``F = 0`` lies in every cone, so descent is kept; a
+    force inside the excluded cone would keep its rope on the side of the cone it came
+    from, where a penalty pass can stall.) The others (no force yet, along the axis, no
+    prices) take the perpendicular part of their inscribed cone's axis, whose tangent cone
+    contains the whole inscribed cone. ``cones`` is called only when some rope needs it.
     """
-    if previous is not None and previous.shape == (problem.n, 3):
-        points, feasible = repair_points(problem, previous)
+    unit = problem.axes / problem.axis_norms[:, None]
+    n = problem.n
+    if previous is not None and previous.shape == (n, 3):
+        points = np.asarray(previous, dtype=float)
+        perp, size = _perpendicular(points, unit)
         mags = np.sqrt(np.einsum("ij,ij->i", points, points))
-        taut = feasible & (mags >= slack_force) & (points[:, 2] >= 0.0)
+        taut = (mags >= slack_force) & (size > PERPENDICULAR_FLOOR * mags)
+        # a force inside the excluded cone points away from where (12) holds
+        guide = ~taut | (problem.sphere_miss(points) > BREAK_TOLERANCE * mags)
+        if prices is not None and guide.any():
+            worth, worth_size = _perpendicular(rope_prices(problem, prices), unit)
+            use = guide & (worth_size > PERPENDICULAR_FLOOR)
+            perp = np.where(use[:, None], worth, perp)
+            size = np.where(use, worth_size, size)
+            taut = taut | use
     else:
-        points, taut = None, np.zeros(problem.n, dtype=bool)
-    if safeguard == "point":
-        if points is not None:
-            # let the lead's helper apply its own test; a taut, repaired point passes it
-            points = np.where(taut[:, None], points, 0.0)
-        points = linearization_point(problem, points, cones(), slack_force)
-        return Linearization(points=points, linearized=problem.mask.copy())
-    if points is None:
-        points = np.zeros((problem.n, 3))
-    return Linearization(points=points, linearized=problem.mask & taut)
+        points, perp, size = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n)
+        taut = np.zeros(n, dtype=bool)
+    if not taut.all():
+        other, other_size = _perpendicular(cones().axes, unit)
+        perp = np.where(taut[:, None], perp, other)
+        size = np.where(taut, size, other_size)
+    directions = perp / size[:, None]
+    directions.setflags(write=False)
+    return Linearization(points=points, directions=directions, from_previous=taut)
+
+
+def _perpendicular(vectors: np.ndarray, unit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The parts of ``vectors`` ``(n, 3)`` perpendicular to the unit ``unit`` ``(n, 3)``
+    and their sizes ``(n,)``."""
+    perp = vectors - np.einsum("ij,ij->i", vectors, unit)[:, None] * unit
+    return perp, np.sqrt(np.einsum("ij,ij->i", perp, perp))

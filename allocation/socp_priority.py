@@ -1,6 +1,6 @@
 """``socp``'s residual phases of a prioritised wrench (``allocation.priority``): an epigraph
 cone ``|A_r F - r| <= s`` over the same inner cone the allocator's program uses this sample
-(inscribed, or the linearisation of (12) at its previous answer), with (13), the bound and
+(inscribed, or the tangent cones of (12) at its previous answer), with (13), the bound and
 the rate bounds (``allocation.socp_rates``)."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from .base import Outcome
 from .cones import inscribed_cones
 from .priority_clarabel import least_residual
 from .problem import AllocationProblem
-from .socp_data import inscribed_rows, linearization, linearized_rows
+from .socp_data import inscribed_rows, linearization, tangent_rows
 from .socp_rates import rate_blocks
 
 if TYPE_CHECKING:
@@ -29,11 +29,8 @@ def socp_least_residual(allocator: SOCPAllocator, problem: AllocationProblem,
     inscribed = inscribed_rows(cones)
     attempts = [("inscribed cone", inscribed)]
     if opts.cone == "linearized":
-        lin = linearization(problem, allocator.previous, lambda: cones, opts.slack_force,
-                            opts.safeguard)
-        needs_cone = bool(np.any(problem.mask & ~lin.linearized))
-        rows = linearized_rows(problem, lin, inscribed if needs_cone else None)
-        attempts.insert(0, ("linearized cone", rows))
+        lin = linearization(problem, allocator.previous, lambda: cones, opts.slack_force)
+        attempts.insert(0, ("linearized cone", tangent_rows(problem, lin)))
     extra = None
     if allocator.rates.applies(allocator.previous, problem.n):
         previous = allocator.previous

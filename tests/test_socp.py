@@ -2,9 +2,11 @@
 
 Pins: answers satisfy (10), their own cone AND the original (12)-(13) (inner
 approximations), bounds and the inactive mask; the inscribed optimum beats any forces
-inside the inscribed cone; the two backends agree; convex-concave passes never raise the
-objective; infeasible wrenches are reported; bad options raise; the Clarabel workspace is
-built once per size.
+inside the inscribed cone; the two backends agree bit for bit; convex-concave passes never
+raise the objective; infeasible wrenches are reported; bad options raise; the Clarabel
+workspace is built once per size and kind of program. The penalty passes themselves
+(reaching the exact optimum, infeasible starts, the stopping rule) are pinned in
+``test_socp_penalty``.
 """
 
 from __future__ import annotations
@@ -20,8 +22,8 @@ from allocation.socp import SOCPAllocator
 from allocation.socp_data import (
     Linearization,
     inscribed_rows,
-    linearized_rows,
-    repair_points,
+    linearization,
+    tangent_rows,
 )
 from tests.strategies import (
     LOAD_WEIGHT,
@@ -55,11 +57,10 @@ def _check_original(problem, result):
 
 
 def _linearized_gap_ok(problem, lin: Linearization, forces) -> bool:
-    """NOTES section 3: (a.F)^2 <= c (2 F_p.F - |F_p|^2), relative tolerance."""
-    gap = lin.gap(problem, forces)[lin.linearized & problem.mask]
-    mags = np.linalg.norm(forces, axis=1)[lin.linearized & problem.mask]
-    scale = problem.cone_slack[lin.linearized & problem.mask] * np.maximum(1.0, mags) ** 2
-    return bool(np.all(gap >= -TOL * scale))
+    """Inside the tangent cones: (r / |a|) |F| <= w . F, tolerance relative to the force."""
+    gap = lin.gap(problem, forces)[problem.mask]
+    mags = np.linalg.norm(forces, axis=1)[problem.mask]
+    return bool(np.all(gap >= -TOL * np.maximum(1.0, mags)))
 
 
 # -- answers lie in every constraint set ------------------------------------------------
@@ -79,8 +80,7 @@ def test_inscribed_answer_satisfies_its_cone_and_the_original_constraints(case):
 def test_linearized_answer_satisfies_its_linearisation_and_the_original_constraints(case):
     problem, _ = case
     alloc = SOCPAllocator(cone="linearized")
-    alloc.solve(problem)  # cold start: the inscribed program
-    for _ in range(2):  # then linearised at the last answer
+    for _ in range(3):  # cold, then linearised at the last answer
         result = alloc.solve(problem)
         assert result.status is AllocationStatus.OPTIMAL, result.message
         _check_original(problem, result)
@@ -123,7 +123,8 @@ def test_linearized_passes_approach_the_exact_optimum_below_the_inscribed_one():
 def test_passes_re_linearise_at_the_last_answer():
     problem = paper_problem(torque=(0.5, -0.3, 0.2), eta=(0.1, -0.05, 0.3))
     three = SOCPAllocator(cone="linearized", passes=3).solve(problem)
-    single = SOCPAllocator(cone="linearized")
+    assert "3 passes" in three.message
+    single = SOCPAllocator(cone="linearized", passes=1)
     for _ in range(3):
         last = single.solve(problem)
     assert three.iterations > last.iterations
@@ -133,39 +134,49 @@ def test_passes_re_linearise_at_the_last_answer():
 # -- the two backends -------------------------------------------------------------------
 @settings(max_examples=15, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-@given(PROBLEMS, st.sampled_from(CONES))
-def test_clarabel_and_cvxpy_backends_agree(cvxpy_allocators, case, cone):
+@given(PROBLEMS, st.sampled_from(CONES), st.booleans())
+def test_clarabel_and_cvxpy_backends_agree_bit_for_bit(cvxpy_allocators, case, cone, warm):
+    """Both hand Clarabel the same data, so every pass (cold or warm, with slacks or
+    without) gives the same bits, and the passes stop at the same point."""
     problem, _ = case
     fast = SOCPAllocator(cone=cone)
     slow = cvxpy_allocators[cone]
-    if cone == "linearized":  # the same linearisation point for both
+    slow.reset()
+    if cone == "linearized" and warm:  # the same linearisation point for both
         point = SOCPAllocator(cone="inscribed").solve(problem).forces
         fast.warm_start(point)
         slow.warm_start(point)
     a, b = fast.solve(problem), slow.solve(problem)
     assert a.status is b.status is AllocationStatus.OPTIMAL, (a.message, b.message)
-    np.testing.assert_allclose(a.forces, b.forces, atol=TOL, rtol=0)
-    assert a.objective == pytest.approx(b.objective, rel=1e-9, abs=1e-9)
+    np.testing.assert_array_equal(a.forces, b.forces)
+    assert a.iterations == b.iterations
     assert a.allocator != b.allocator
 
 
-def test_clarabel_backend_builds_its_solver_once_per_size():
+def test_clarabel_backend_builds_its_solver_once_per_size_and_kind():
+    # the cold pass has slacks, the later ones not: two solvers per size
     alloc = SOCPAllocator(cone="linearized", passes=2)
     for k in range(6):
         tilt = 0.02 * k
         result = alloc.solve(paper_problem(force=(0.3 * k, 0.0, LOAD_WEIGHT), eta=(tilt, 0, 0)))
         assert result.found
-    assert alloc.backend.setups == 1
+    assert alloc.backend.setups == 2
     bounded = paper_problem(max_force=20.0, active=np.array([True, True, True, False]))
     assert alloc.solve(bounded).found  # bounds and the mask change numbers, not structure
-    assert alloc.backend.setups == 1
+    assert alloc.backend.setups == 2
     six = AllocationProblem(rectangle_tie_points(6), np.eye(3), [0, 0, LOAD_WEIGHT], [0, 0, 0],
                             4.0, 3.5)
+    assert alloc.solve(six).found  # a new size: both kinds again
+    assert alloc.backend.setups == 4
     assert alloc.solve(six).found
-    assert alloc.backend.setups == 2
+    assert alloc.backend.setups == 4
     alloc.reset()
     alloc.solve(six)
-    assert alloc.backend.setups == 3
+    assert alloc.backend.setups == 6
+    inscribed = SOCPAllocator(cone="inscribed")
+    for k in range(3):
+        assert inscribed.solve(paper_problem(eta=(0.02 * k, 0, 0))).found
+    assert inscribed.backend.setups == 1
 
 
 def test_cvxpy_backend_compiles_one_dpp_problem_per_size():
@@ -201,16 +212,20 @@ def test_torque_beyond_the_bounds_is_proved_by_the_solver_not_the_certificate():
     assert "PrimalInfeasible" in result.message
 
 
-def test_infeasible_linearisation_falls_back_to_the_inscribed_cone():
+def test_a_linearisation_that_cannot_carry_the_wrench_is_pulled_back_by_the_slacks():
     problem = paper_problem(max_force=12.0)
     alloc = SOCPAllocator(cone="linearized")
-    # a tiny linearisation point confines each rope to a thin slab: no room for 29 N
-    alloc.warm_start(0.01 * inscribed_cones(problem).axes)
+    # forces turned half a turn around a_i from the inscribed axes: their tangent cones
+    # lean inward and down, and cannot lift the load
+    cones = inscribed_cones(problem)
+    unit = problem.axes / problem.axis_norms[:, None]
+    along = np.einsum("ij,ij->i", cones.axes, unit)[:, None] * unit
+    alloc.warm_start(along - (cones.axes - along))
     result = alloc.solve(problem)
-    assert result.status is AllocationStatus.OPTIMAL
-    assert "fell back to the inscribed cone" in result.message
-    assert alloc.last_linearization is None
-    assert np.all(inscribed_cones(problem).contains(result.forces, tol=TOL))
+    assert result.status is AllocationStatus.OPTIMAL, result.message
+    assert "converged after" in result.message and "after 1 passes" not in result.message
+    inscribed = SOCPAllocator(cone="inscribed").solve(problem)
+    assert result.objective <= inscribed.objective * (1 + 1e-7)
     _check_original(problem, result)
 
 
@@ -257,36 +272,35 @@ def test_inscribed_rows_describe_the_inscribed_cones():
     assert np.all(rows.slack(5.0 * cones.axes) > 0)
 
 
-def test_linearized_rows_describe_the_notes_inequality():
+def test_tangent_rows_describe_the_tangent_cone_which_lies_inside_12():
     rng = np.random.default_rng(11)
     problem = paper_problem(eta=(0.1, 0.2, -0.4))
     point = SOCPAllocator().solve(problem).forces
-    lin = Linearization(points=point, linearized=np.ones(4, dtype=bool))
-    rows = linearized_rows(problem, lin, None)
-    for _ in range(20):
-        forces = point + rng.normal(size=(4, 3)) * 3.0
+    lin = linearization(problem, point, lambda: inscribed_cones(problem), 1e-3)
+    rows = tangent_rows(problem, lin)
+    inside = 0
+    for _ in range(200):
+        forces = point + rng.normal(size=(4, 3)) * 10.0
         gap = lin.gap(problem, forces)
         clear = np.abs(gap) > 1e-6
         assert np.array_equal((rows.slack(forces) >= 0)[clear], (gap >= 0)[clear])
-    # the point itself satisfies (12), so its own linearisation contains it
-    assert np.all(lin.gap(problem, point) >= -1e-9)
+        # whatever lies in a tangent cone meets (12)
+        assert np.all(problem.sphere_miss(forces)[gap >= 0] <= 1e-9)
+        inside += int((gap >= 0).sum())
+    assert inside > 100
+    # the point satisfies (12): its own tangent cone holds its whole ray, on the boundary
+    for t in (0.1, 1.0, 7.0):
+        assert np.all(lin.gap(problem, t * point) >= -1e-9)
 
 
-def test_repair_turns_a_force_just_inside_the_excluded_cone_back_onto_12():
-    problem = paper_problem()
-    unit = problem.axes / problem.axis_norms[:, None]
-    beta = np.arcsin(problem.sphere_radius / problem.axis_norms)
-    side = np.cross(unit, [0.0, 0.0, 1.0])
-    side /= np.linalg.norm(side, axis=1)[:, None]
-    side = np.cross(side, unit)  # perpendicular to a, in its vertical plane
-    angle = beta - 1e-3  # just inside the excluded cone around -a (the upward nappe)
-    forces = 10.0 * (-np.cos(angle)[:, None] * unit + np.sin(angle)[:, None] * side)
-    assert np.all(problem.sphere_miss(forces) > 0)
-    repaired, feasible = repair_points(problem, forces)
-    assert np.all(feasible)
-    assert np.all(problem.sphere_miss(repaired) <= 0)
-    np.testing.assert_allclose(np.linalg.norm(repaired, axis=1), 10.0)
-    assert np.abs(repaired - forces).max() < 10.0 * 2e-3
+def test_a_cold_tangent_cone_contains_the_inscribed_cone():
+    problem = paper_problem(eta=(0.2, -0.1, 0.7))
+    cones = inscribed_cones(problem)
+    lin = linearization(problem, None, lambda: cones, 1e-3)
+    assert not lin.from_previous.any()
+    rays = __import__("allocation.cones", fromlist=["cone_generators"]).cone_generators(cones, 64)
+    for k in range(rays.shape[1]):
+        assert np.all(lin.gap(problem, rays[:, k, :]) >= -1e-12)
 
 
 # -- options ----------------------------------------------------------------------------
@@ -294,7 +308,9 @@ def test_repair_turns_a_force_just_inside_the_excluded_cone_back_onto_12():
     dict(cone="exact"), dict(backend="osqp"), dict(margin=-0.1), dict(margin=1.0),
     dict(margin=float("nan")), dict(passes=0), dict(passes=1.5), dict(passes=True),
     dict(tolerance=0.0), dict(tolerance=0.1), dict(max_iterations=0),
-    dict(max_iterations="many"), dict(slack_force=0.0), dict(safeguard="none"),
+    dict(max_iterations="many"), dict(slack_force=0.0), dict(passes="often"),
+    dict(max_passes=0), dict(penalty=0.0), dict(penalty_growth=0.5),
+    dict(penalty_cap=1.0), dict(decrease=0.0), dict(decrease=1.0),
 ])
 def test_bad_options_raise_allocation_error_naming_the_option(options):
     with pytest.raises(AllocationError) as info:
@@ -307,6 +323,12 @@ def test_options_and_label_name_the_defining_options():
     alloc = SOCPAllocator(cone="linearized", passes=3, margin=0.01)
     assert alloc.label == "socp:cone=linearized,backend=clarabel,margin=0.01,passes=3"
     assert alloc.constraint_set == "linearized"
+    assert SOCPAllocator(cone="linearized").label == "socp:cone=linearized,backend=clarabel"
+    assert SOCPAllocator(cone="linearized").config.passes == "auto"
+    tuned = SOCPAllocator(cone="linearized", max_passes=9, decrease=1e-4)
+    assert tuned.options() == {"cone": "linearized", "backend": "clarabel", "max_passes": 9,
+                               "decrease": 1e-4}
+    assert make_allocator(tuned.label).options() == tuned.options()
     assert SOCPAllocator(passes=3).options() == {"cone": "inscribed", "backend": "clarabel"}
     again = make_allocator(alloc.label)
     assert isinstance(again, SOCPAllocator) and again.options() == alloc.options()
@@ -346,13 +368,16 @@ def test_a_stalled_solve_is_retried_with_refinement_and_the_settings_restored(
     np.testing.assert_array_equal(again.forces, reference.forces)
 
 
-def test_point_safeguard_linearises_a_cold_start_at_a_small_force_along_the_axis():
+def test_a_cold_start_is_linearised_along_the_inscribed_axes():
     problem = paper_problem(torque=(0.3, 0.0, 0.1))
-    alloc = SOCPAllocator(cone="linearized", safeguard="point", slack_force=0.5)
+    alloc = SOCPAllocator(cone="linearized", passes=1)
     result = alloc.solve(problem)
     assert result.status is AllocationStatus.OPTIMAL, result.message
     lin = alloc.last_linearization
-    np.testing.assert_allclose(lin.points, 0.5 * inscribed_cones(problem).axes)
-    assert lin.linearized.all()
+    axes = inscribed_cones(problem).axes
+    unit = problem.axes / problem.axis_norms[:, None]
+    perp = axes - np.einsum("ij,ij->i", axes, unit)[:, None] * unit
+    np.testing.assert_allclose(lin.directions, perp / np.linalg.norm(perp, axis=1)[:, None])
+    assert not lin.from_previous.any()
     assert _linearized_gap_ok(problem, lin, result.forces)
     _check_original(problem, result)

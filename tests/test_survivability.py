@@ -26,6 +26,8 @@ from studies.failure.survivability_map import (
 from studies.scenario import Scenario
 
 ALLOCATORS = ("sqp", "socp:cone=inscribed", "socp:cone=linearized", "qp:backend=daqp")
+FIXED_SETS = ("socp:cone=inscribed", "qp:backend=daqp")
+"""The inner approximations with a fixed cone; the linearised one moves its cones."""
 NO_MAPS = dict(helix_samples=0, horizontal=(), vertical=(), headings=(), rolls=(), pitches=())
 PAPER = Scenario.paper().with_values({"failure_response.prioritised": False})
 """The exact program's verdicts (the prioritised answers of the default failure response are
@@ -56,24 +58,45 @@ def test_inner_approximations_never_claim_what_the_exact_program_cannot(scenario
     bound = scenario.rope_force_bound()
     if bound is not None:
         assert frame.max_force[frame.feasible & frame.certified].max() <= bound * (1 + 1e-6)
-    # ... and they do give something up: the exact program carries more, once a rope is out
+    # ... and the fixed ones give something up: the exact program carries more, once a rope
+    # is out; the penalty passes of the linearised cones only what sqp carries inaccurately
     lost = inner[inner.agreement == "exact_only"]
     assert len(lost) > 0 and set(lost.agents) <= {"0", "2"}
+    _linearized_refuses_only_what_sqp_carries_inaccurately(frame)
     intact = inner[inner.agents == "none"]
     assert (intact.agreement.isin(["both", "ill-posed"])).all()
 
 
+def _linearized_refuses_only_what_sqp_carries_inaccurately(frame):
+    """Where ``socp:cone=linearized`` refuses a point sqp carries, sqp's answer is only
+    ``inaccurate``: those wrenches sit at the edge of what (10) and (13) allow at all (the
+    relaxed program's certificate), where sqp's forces grow without bound."""
+    keys = ["map_name", "point", "agents"]
+    sqp = frame[frame.allocator == "sqp"].set_index(keys)
+    lin = frame[frame.allocator == "socp:cone=linearized"].set_index(keys)
+    lost = lin.index[lin.agreement == "exact_only"]
+    assert (sqp.loc[lost, "status"] == "inaccurate").all()
+    carried = sqp.index[sqp.status == "optimal"]
+    assert lin.loc[carried, "feasible"].all()
+    return len(lost)
+
+
 def test_where_they_disagree_the_exact_program_carries_a_tilted_load():
-    """Rope 1 out, hover force, load rolled +10 deg: sqp allocates, every inner
-    approximation reports infeasible; rolled -10 deg all of them allocate."""
+    """Rope 1 out, hover force, load rolled +10 deg: sqp allocates, the fixed inner
+    approximations report infeasible, the linearised cones (penalty passes) allocate as
+    sqp does; rolled -10 deg all of them allocate."""
     grid = _grid(rolls=(-10.0, 10.0), pitches=(0.0,))
     frame = survivability(PAPER, ALLOCATORS, grid=grid, failure_sets=[(0,)]).compared()
     by = frame.set_index(["roll_deg", "allocator"])
     assert by.loc[(10.0, "sqp"), "status"] == "optimal"
     assert by.loc[(10.0, "sqp"), "max_force"] < 25.0
-    for alloc in ALLOCATORS[1:]:
+    for alloc in FIXED_SETS:
         assert by.loc[(10.0, alloc), "status"] == "infeasible"
         assert by.loc[(10.0, alloc), "agreement"] == "exact_only"
+    linearized = by.loc[(10.0, "socp:cone=linearized")]
+    assert linearized.status == "optimal" and linearized.agreement == "both"
+    assert linearized.certified
+    assert linearized.objective <= by.loc[(10.0, "sqp"), "objective"] * (1 + 1e-4)
     assert frame[frame.roll_deg == -10.0].feasible.all()
 
 
@@ -95,11 +118,16 @@ def test_the_helix_phase_decides_whether_a_rope_cut_can_be_redistributed():
     """The centripetal acceleration turns at 2 Omega in the load's frame: for ~10 s of every
     31.4 s not even the exact program carries the reference wrench with rope 1 out; the
     inner approximations lose ~3 s more on each side. At 30 s (the study's cut) it is fine."""
-    result = survivability(PAPER, ("sqp", "socp:cone=inscribed"),
+    result = survivability(PAPER, ("sqp", "socp:cone=inscribed", "socp:cone=linearized"),
                            grid=_grid(helix_samples=64), failure_sets=[(0,)])
     frame = result.compared()
     sqp = frame[frame.allocator == "sqp"].set_index("t")
-    inner = frame[frame.allocator != "sqp"].set_index("t")
+    inner = frame[frame.allocator == "socp:cone=inscribed"].set_index("t")
+    linearized = frame[frame.allocator == "socp:cone=linearized"].set_index("t")
+    # the 12 that only sqp carries, it carries inaccurately (forces of 60 N to 175 kN):
+    # (10) and (13) alone admit no forces there
+    assert _linearized_refuses_only_what_sqp_carries_inaccurately(frame) == 12
+    assert (linearized.feasible == inner.feasible).all()
     assert sqp.feasible.sum() == 44 and inner.feasible.sum() == 32
     assert not sqp.feasible[(sqp.index > 14.0) & (sqp.index < 22.0)].any()
     assert sqp.feasible[(sqp.index > 27.0) & (sqp.index < 41.0)].all()

@@ -9,7 +9,8 @@ from .options import EXIT_CODES, FORMATTER
 
 EXAMPLE_SPECS: Mapping[str, tuple[str, ...]] = {
     "sqp": ("sqp", "sqp:tolerance=1e-6,max_iterations=100"),
-    "socp": ("socp:cone=inscribed,backend=clarabel", "socp:cone=linearized,passes=2",
+    "socp": ("socp:cone=inscribed,backend=clarabel", "socp:cone=linearized",
+             "socp:cone=linearized,passes=2",
              "socp:backend=cvxpy"),
     "qp": ("qp:backend=osqp", "qp:backend=daqp", "qp:backend=daqp,faces=16,cap=tent",
            "qp:backend=qpsolvers.proxqp"),
