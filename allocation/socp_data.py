@@ -52,9 +52,7 @@ _VACUOUS.setflags(write=False)
 PERPENDICULAR_FLOOR = 1e-9
 """A previous force whose part perpendicular to ``a_i`` is below this fraction of its size
 gives no tangent direction (it lies along the excluded cone's axis)."""
-BREAK_TOLERANCE = 1e-6
-"""A previous force whose miss of (12) (``AllocationProblem.sphere_miss``) exceeds this
-fraction of its size breaks (12) (answers on (12)'s boundary miss by about 1e-9)."""
+
 
 
 @dataclass(frozen=True)
@@ -217,20 +215,22 @@ def rope_prices(problem: AllocationProblem, prices: np.ndarray) -> np.ndarray:
 
 def linearization(problem: AllocationProblem, previous: np.ndarray | None,
                   cones: Callable[[], InscribedCones], slack_force: float,
-                  prices: np.ndarray | None = None) -> Linearization:
+                  prices: np.ndarray | None = None,
+                  pushed: np.ndarray | None = None) -> Linearization:
     """Where to linearise (12) this pass: the tangent cone along each previous force
     (module docstring).
 
     A rope whose previous force is at least ``slack_force`` N and not along ``a_i`` takes
     that force's direction perpendicular to ``a_i`` (the tangent cone lies inside (12)
     whatever the force). When the multipliers ``prices`` ``(6,)`` of (10) are known, a
-    slack rope, and a rope whose force breaks (12), take the direction of their worth
-    ``rope_prices`` instead: the tangent cone nearest to where a pull would lower the
-    objective most. (A slack rope's ``F = 0`` lies in every cone, so descent is kept; a
-    force inside the excluded cone would keep its rope on the side of the cone it came
-    from, where a penalty pass can stall.) The others (no force yet, along the axis, no
-    prices) take the perpendicular part of their inscribed cone's axis, whose tangent cone
-    contains the whole inscribed cone. ``cones`` is called only when some rope needs it.
+    slack rope, and a rope ``pushed`` ``(n,)`` bool out of its cone by its slack in the
+    pass that gave ``previous``, take the direction of their worth ``rope_prices``
+    instead: the tangent cone nearest to where a pull would lower the objective most. (A
+    slack rope's ``F = 0`` lies in every cone, so descent is kept; a force pushed into the
+    excluded cone would keep its rope on the side it came from, where the penalty passes
+    can stall.) The others (no force yet, along the axis, no prices) take the
+    perpendicular part of their inscribed cone's axis, whose tangent cone contains the
+    whole inscribed cone. ``cones`` is called only when some rope needs it.
     """
     unit = problem.axes / problem.axis_norms[:, None]
     n = problem.n
@@ -239,8 +239,7 @@ def linearization(problem: AllocationProblem, previous: np.ndarray | None,
         perp, size = _perpendicular(points, unit)
         mags = np.sqrt(np.einsum("ij,ij->i", points, points))
         taut = (mags >= slack_force) & (size > PERPENDICULAR_FLOOR * mags)
-        # a force inside the excluded cone points away from where (12) holds
-        guide = ~taut | (problem.sphere_miss(points) > BREAK_TOLERANCE * mags)
+        guide = ~taut if pushed is None else ~taut | pushed
         if prices is not None and guide.any():
             worth, worth_size = _perpendicular(rope_prices(problem, prices), unit)
             use = guide & (worth_size > PERPENDICULAR_FLOOR)

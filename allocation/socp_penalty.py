@@ -84,14 +84,14 @@ class PenaltyResult:
 
 def predicted_decrease(problem: AllocationProblem, lin: Linearization,
                        forces: np.ndarray, slack_force: float,
-                       prices: np.ndarray | None = None) -> float:
+                       prices: np.ndarray | None = None, gain: float = 0.0) -> float:
     """How much one more pass may still lower the objective, relative to it.
 
     ``sum_i |F_i| (1 - w_i . w_i') / sum_i |F_i|`` over the taut ropes in service: how far
     the answer's own tangent directions ``w'`` turned from the cones' axes ``w``; ``inf``
     when a slack rope's worth through (10) (``socp_data.rope_prices``, from ``prices``)
-    says a pull inside its next tangent cone would pay (more than 1 N of objective per N)
-    and that cone differs from the one it had.
+    says a pull inside its next tangent cone would pay (more than ``1 + gain`` N of
+    objective per N) and that cone differs from the one it had.
     """
     unit = problem.axes / problem.axis_norms[:, None]
     perp = forces - np.einsum("ij,ij->i", forces, unit)[:, None] * unit
@@ -109,7 +109,7 @@ def predicted_decrease(problem: AllocationProblem, lin: Linearization,
                                   / np.maximum(size_w, 1e-300), -1.0, 1.0))
         room = np.pi / 2 - np.arcsin(problem.sphere_radius / problem.axis_norms)
         best = size_w * np.cos(np.minimum(np.maximum(angle - room, 0.0), np.pi))
-        if np.any(slack & turned & nxt.from_previous & (best > 1.0 + 1e-9)):
+        if np.any(slack & turned & nxt.from_previous & (best > 1.0 + gain)):
             return float("inf")
     total = float(mags[problem.mask].sum())
     if total <= 0.0 or not taut.any():
@@ -178,8 +178,9 @@ def penalty_passes(problem: AllocationProblem, previous: np.ndarray | None,
     # a warm start (the previous sample's answer) usually admits the new wrench: its first
     # pass tries without slacks and falls back to them
     relaxed = previous is None
+    pushed: np.ndarray | None = None  # ropes the last pass's slacks pushed out of their cone
     for k in range(1, limit + 1):  # noqa: B007 - k is reported after the loop
-        lin = linearization(problem, previous, cones, settings.slack_force, prices)
+        lin = linearization(problem, previous, cones, settings.slack_force, prices, pushed)
         rows = tangent_rows(problem, lin)
         what = f"penalty pass {k}" + ("" if auto else f"/{limit}")
         answer = solve(rows, penalty if relaxed else None, what)
@@ -214,7 +215,8 @@ def penalty_passes(problem: AllocationProblem, previous: np.ndarray | None,
                 best, best_lin = answer, lin
             if auto and ((drop is not None and drop <= settings.decrease)
                          or predicted_decrease(problem, lin, out.forces, settings.slack_force,
-                                               answer.prices) <= settings.decrease):
+                                               answer.prices, settings.decrease)
+                         <= settings.decrease):
                 return result(best, f"converged after {k} passes")
         elif best is None:
             history.append(sigma)
@@ -226,12 +228,13 @@ def penalty_passes(problem: AllocationProblem, previous: np.ndarray | None,
                 name, previous, prices = starts[start]
                 if name == "the least-squares forces":
                     previous = least_squares_forces(problem)
-                penalty, relaxed, history = settings.penalty, True, []
+                penalty, relaxed, history, pushed = settings.penalty, True, [], None
                 continue
             if stalled and at_cap:
                 break
         previous = out.forces
         prices = answer.prices
+        pushed = slacks > tolerance
         penalty = min(penalty * settings.growth, settings.cap)
     if best is not None:
         return result(best, "pass limit reached" if auto else f"{limit} passes")

@@ -231,7 +231,8 @@ def test_the_penalty_certificate_needs_the_slacks_at_the_cap():
 # -- passes ------------------------------------------------------------------------------
 def _sequence(count, tie_break=0.01):
     """A slowly varying sequence: the load turning and tilting, the wrench drifting (with
-    the scenario's tie-break, so that the optimum itself moves slowly)."""
+    the scenario's tie-break, so that the optimum itself moves slowly). With 150 samples
+    the load turns by about 3 mrad a sample, as in the 50 Hz loop on the paper's helix."""
     t = np.linspace(0.0, 4.0, count)
     return [paper_problem(force=(0.5 * np.sin(s), 0.4 * np.cos(s), 29.43 + 0.3 * np.sin(2 * s)),
                           torque=(0.2 * np.sin(s), -0.1, 0.05 * np.cos(s)),
@@ -243,7 +244,7 @@ def test_a_warm_start_in_a_slowly_varying_sequence_takes_one_pass():
     alloc = SOCPAllocator(cone="linearized")
     exact = make_allocator("sqp")
     passes, gaps = [], []
-    for k, problem in enumerate(_sequence(60)):
+    for k, problem in enumerate(_sequence(150)):
         result = alloc.solve(problem)
         assert result.status is AllocationStatus.OPTIMAL, result.message
         _check_original(result)
