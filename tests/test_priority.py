@@ -39,13 +39,13 @@ def hard_set(spec: str, problem):
     act = np.flatnonzero(problem.mask)
     bounds = problem.bounds[act]
     rows = []
-    if spec == "sqp":
+    if spec in ("sqp", "socp:cone=linearized"):  # the penalty passes reach the exact set
         unit = problem.axes[act] / problem.axis_norms[act, None]
         keep = 1.0 - (problem.sphere_radius / problem.axis_norms[act]) ** 2
         rows.append(lambda f: keep * (f * f).sum(1) - ((f * unit).sum(1)) ** 2)  # (12)
         rows.append(lambda f: f[:, 2])  # (13)
     elif spec.startswith("socp"):
-        cones = inscribed_cones(problem)  # a fresh linearized socp starts on these
+        cones = inscribed_cones(problem)
         d, cos_g = cones.axes[act], np.cos(cones.half_angles[act])
         rows.append(lambda f: (f * d).sum(1))
         rows.append(lambda f: ((f * d).sum(1)) ** 2 - cos_g**2 * (f * f).sum(1))
@@ -130,7 +130,7 @@ def test_prioritised_wrench_matches_a_brute_force_reference(spec, case):
     torque_miss = float(np.linalg.norm(answer.residual_torque))
     tol = 2e-3 * max(1.0, float(np.abs(problem.wrench).max()))
     assert answer.usable
-    if case == "overload" or spec.startswith(("socp", "qp")):  # out of their reach
+    if case == "overload" or spec.startswith(("socp:cone=inscribed", "qp")):  # out of reach
         assert ref_force > tol or ref_torque > tol
     if ref_force <= tol and ref_torque <= tol:  # this allocator's set can meet it exactly
         assert answer.found, answer.message
@@ -138,6 +138,18 @@ def test_prioritised_wrench_matches_a_brute_force_reference(spec, case):
         return
     assert answer.status is AllocationStatus.DEGRADED, answer.message
     assert not answer.found
+    if spec == "socp:cone=linearized":
+        # its residual phases solve one program over the tangent cones at its start: no
+        # better than the exact set, no worse than the inscribed cones inside them
+        low_force, low_torque = ref_force, ref_torque
+        ref_force, ref_torque = reference("socp:cone=inscribed", problem)
+        assert force_miss >= low_force - tol
+        assert force_miss <= ref_force + tol, (force_miss, ref_force)
+        if force_miss >= ref_force - tol:  # the same force phase: compare the torques
+            assert torque_miss <= ref_torque + tol, (torque_miss, ref_torque)
+        assert torque_miss >= low_torque - tol or force_miss > low_force + tol
+        assert hard_set("sqp", problem)(answer.forces[problem.mask].ravel()).min() >= -tol
+        return
     if ref_force <= tol:
         assert force_miss <= 1e-6 * max(1.0, np.abs(problem.force).max()), answer.message
     else:
