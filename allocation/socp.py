@@ -245,7 +245,10 @@ class SOCPAllocator(Allocator):
         return CvxpyBackend(opts.tolerance, opts.max_iterations)
 
     def _reset(self) -> None:
-        self._backend.reset()
+        """Forget the previous answer and its multipliers. The backend's solver workspaces
+        are kept: they hold only the sparsity pattern of a size (rebuilt when it changes),
+        and Clarabel starts every solve afresh, so the next answer is bit for bit the one a
+        new allocator gives (``backend.reset()`` drops them too)."""
         self._linearization = None
         self._prices = None
 

@@ -12,7 +12,11 @@ Per allocator and n it prints: median and p95 of ``solve_time`` (the whole solve
 failures (status not optimal/inaccurate), max equality residual, max violation of the
 ORIGINAL constraints (12) in N of perpendicular miss and (13) in N, and the objective's
 ratio to the best ORIGINAL-feasible objective found by any allocator at that sample (mean
-and max). Timing ratios are taken inside one run, since the machine is shared and noisy.
+and max), and the median number of convex programs per call (``passes``, for ``socp``).
+Rows marked ``[cold]`` solve every sample from a cold start (``reset()`` first: no previous
+answer, solver workspace rebuilt), as the survivability maps do; the others warm-start from
+the previous sample, as the loop does. Timing ratios are taken inside one run, since the
+machine is shared and noisy.
 
     python benchmarks/allocation_benchmark.py [--samples 2000] [--sizes 4 8 16 32]
 """
@@ -40,11 +44,19 @@ ALLOCATORS = [
     "socp:cone=inscribed,backend=cvxpy",
     "socp:cone=linearized,backend=clarabel",
     "socp:cone=linearized,backend=cvxpy",
+    "socp:cone=linearized,backend=clarabel,passes=1",
     "qp:backend=osqp",
     "qp:backend=daqp",
     "qp:backend=proxqp",
     "pinv",
 ]
+COLD = [
+    "sqp",
+    "socp:cone=inscribed,backend=clarabel",
+    "socp:cone=linearized,backend=clarabel",
+]
+"""Allocators also run cold (``[cold]`` rows)."""
+LINEARIZED = "socp:cone=linearized,backend=clarabel"
 FEASIBLE_TOL = 1e-6
 
 
@@ -81,20 +93,25 @@ def problems_for(n: int, eta: np.ndarray, forces: np.ndarray, torques: np.ndarra
             for k in range(len(forces))]
 
 
-def run(spec: str, problems: list[AllocationProblem]) -> pd.DataFrame:
+def run(spec: str, problems: list[AllocationProblem], cold: bool = False) -> pd.DataFrame:
     allocator = make_allocator(spec)
     rows = []
     gc.disable()
     try:
         for k, problem in enumerate(problems):
+            if cold:
+                allocator.reset()
             result = allocator.solve(problem)
             v = result.violations
             rows.append((k, result.solve_time, result.found, result.objective, v.equality,
-                         v.sphere, v.upward, result.iterations))
+                         v.sphere, v.upward, result.iterations,
+                         getattr(allocator, "last_passes", np.nan)))
     finally:
         gc.enable()
+    label = f"{spec} [cold]" if cold else spec
     return pd.DataFrame(rows, columns=["sample", "solve_time", "found", "objective", "equality",
-                                       "sphere", "upward", "iterations"]).assign(allocator=spec)
+                                       "sphere", "upward", "iterations", "passes"]
+                        ).assign(allocator=label)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -103,6 +120,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[4, 8, 16, 32])
     parser.add_argument("--gust", type=float, default=3.0, help="gust amplitude scale")
     parser.add_argument("--allocators", nargs="+", default=ALLOCATORS)
+    parser.add_argument("--cold", nargs="*", default=COLD,
+                        help="allocators also run from a cold start at every sample")
+    parser.add_argument("--cold-samples", type=int, default=500,
+                        help="every k-th sample of the sequence for the cold rows (count)")
     parser.add_argument("--csv", help="also write the per-sample table here")
     args = parser.parse_args(argv)
 
@@ -117,6 +138,12 @@ def main(argv: list[str] | None = None) -> int:
             start = time.perf_counter()
             frame = run(spec, problems)
             frame["wall"] = time.perf_counter() - start
+            frames.append(frame.assign(n=n))
+        step = max(1, len(problems) // max(1, args.cold_samples))
+        picked = problems[::step]
+        for spec in args.cold:
+            frame = run(spec, picked, cold=True)
+            frame["sample"] = frame["sample"] * step  # the same sample numbers as warm
             frames.append(frame.assign(n=n))
         table = pd.concat(frames, ignore_index=True)
         feasible = ((table.equality <= FEASIBLE_TOL * 30) & (table.sphere <= FEASIBLE_TOL * 10)
@@ -134,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
             ratio_mean=("ratio", "mean"),
             ratio_max=("ratio", "max"),
             iterations=("iterations", "median"),
+            passes=("passes", "median"),
         )
         ref = summary.median_ms.get("socp:cone=inscribed,backend=clarabel", np.nan)
         summary["x_socp_clarabel"] = summary.median_ms / ref
@@ -147,11 +175,14 @@ def main(argv: list[str] | None = None) -> int:
             if slow in summary.index and fast in summary.index:
                 print(f"speed-up {fast} over {slow}: "
                       f"{summary.median_ms[slow] / summary.median_ms[fast]:.1f}x (same run)")
-        if "sqp" in summary.index and "socp:cone=linearized,backend=clarabel" in summary.index:
-            both = table.pivot_table(index="sample", columns="allocator", values="objective")
-            gap = both["socp:cone=linearized,backend=clarabel"] / both["sqp"] - 1.0
-            print(f"socp linearized vs sqp objective: mean {100 * gap.mean():+.4f}%, "
-                  f"max {100 * gap.max():+.4f}%")
+        both = table.pivot_table(index="sample", columns="allocator", values="objective")
+        for mine, ref in ((LINEARIZED, "sqp"), (f"{LINEARIZED} [cold]", "sqp"),
+                          (f"{LINEARIZED} [cold]", "sqp [cold]")):
+            if mine in both and ref in both:
+                gap = (both[mine] / both[ref] - 1.0).dropna()
+                print(f"{mine} vs {ref} objective: mean {100 * gap.mean():+.4f}%, "
+                      f"median {100 * gap.median():+.5f}%, max {100 * gap.max():+.4f}% "
+                      f"({len(gap)} samples)")
     if args.csv:
         pd.concat(all_rows).to_csv(args.csv, index=False)
     return 0

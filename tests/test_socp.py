@@ -170,13 +170,32 @@ def test_clarabel_backend_builds_its_solver_once_per_size_and_kind():
     assert alloc.backend.setups == 4
     assert alloc.solve(six).found
     assert alloc.backend.setups == 4
-    alloc.reset()
+    alloc.reset()  # forgets the answer, keeps the workspaces
     alloc.solve(six)
-    assert alloc.backend.setups == 6
+    assert alloc.backend.setups == 4
+    alloc.backend.reset()
+    alloc.solve(six)  # warm: both passes without slacks
+    assert alloc.backend.setups == 5
     inscribed = SOCPAllocator(cone="inscribed")
     for k in range(3):
         assert inscribed.solve(paper_problem(eta=(0.02 * k, 0, 0))).found
     assert inscribed.backend.setups == 1
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("cone", CONES)
+def test_a_reset_allocator_answers_bit_for_bit_as_a_new_one(cvxpy_allocators, backend, cone):
+    problems = [paper_problem(torque=(0.1 * k, -0.2, 0.05 * k), eta=(0.03 * k, 0.02, 0.4 * k))
+                for k in range(4)]
+    used = SOCPAllocator(cone=cone, backend=backend)
+    for problem in problems:
+        used.solve(problem)  # workspaces and a warm start from other problems
+    for problem in problems:
+        used.reset()
+        again = used.solve(problem)
+        fresh = SOCPAllocator(cone=cone, backend=backend).solve(problem)
+        np.testing.assert_array_equal(again.forces, fresh.forces)
+        assert again.iterations == fresh.iterations
 
 
 def test_cvxpy_backend_compiles_one_dpp_problem_per_size():
