@@ -135,6 +135,8 @@ def test_the_helix_phase_decides_whether_a_rope_cut_can_be_redistributed():
     assert (inner.agreement == "exact_only").sum() == 12
     summary = result.summary().set_index("allocator")
     assert summary.loc["socp:cone=inscribed", "exact_only"] == 12
+    assert summary.loc["socp:cone=linearized", "exact_only"] == 12
+    assert summary.loc["socp:cone=linearized", "exact_only_optimal"] == 0
     assert summary.loc["sqp", "feasible_fraction"] == pytest.approx(44 / 64)
 
 

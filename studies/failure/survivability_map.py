@@ -369,16 +369,20 @@ class SurvivabilityMap:
         ``neither`` feasible, ``exact_only`` (the approximation gives up a wrench the exact
         program carries), ``inner_only`` (the exact solver missed a point the approximation
         proves feasible: it should not happen), ``ill-posed``; ``""`` for the other
-        allocators and without an exact one."""
+        allocators and without an exact one. ``exact_status``: the exact allocator's status
+        there (an ``inaccurate`` answer may be no answer: at the edge of what (10) and (13)
+        allow its forces grow without bound)."""
         frame = self.frame.copy()
         exact = self.exact
         if exact is None:
             frame["exact_feasible"] = np.nan
+            frame["exact_status"] = ""
             frame["agreement"] = ""
             return frame
         ref = frame[frame.allocator == exact].set_index(["map_name", "point", "agents"])
         key = pd.MultiIndex.from_frame(frame[["map_name", "point", "agents"]])
         exact_ok = ref.feasible.reindex(key).to_numpy(dtype=bool)
+        frame["exact_status"] = ref.status.reindex(key).to_numpy()
         mine = frame.feasible.to_numpy(dtype=bool)
         agreement = np.where(mine & exact_ok, "both",
                              np.where(exact_ok, "exact_only",
@@ -393,10 +397,11 @@ class SurvivabilityMap:
     def summary(self) -> pd.DataFrame:
         """Per (map, failure set, allocator): ``points``, ``feasible``, ``ill_posed``,
         ``certified`` counts, ``feasible_fraction``, for the inner approximations against
-        the exact allocator ``exact_only`` and ``inner_only`` counts (NaN otherwise), and how
-        much of the wrench the flown answers deliver: ``degraded`` count,
-        ``force_achieved_min``, ``torque_achieved_mean`` and ``_min`` (over the points with an
-        answer; NaN without any)."""
+        the exact allocator ``exact_only`` (what it refuses that the exact one carries),
+        ``exact_only_optimal`` (of those, where the exact answer is ``optimal``) and
+        ``inner_only`` counts (NaN otherwise), and how much of the wrench the flown answers
+        deliver: ``degraded`` count, ``force_achieved_min``, ``torque_achieved_mean`` and
+        ``_min`` (over the points with an answer; NaN without any)."""
         frame = self.compared()
         rows = []
         keys = ["map_name", "agents", "ropes", "allocator"]
@@ -411,6 +416,9 @@ class SurvivabilityMap:
                 "certified": int(group.certified.sum()),
                 "feasible_fraction": float(group.feasible.mean()),
                 "exact_only": int((group.agreement == "exact_only").sum())
+                if has_exact else math.nan,
+                "exact_only_optimal": int(((group.agreement == "exact_only")
+                                           & (group.exact_status == "optimal")).sum())
                 if has_exact else math.nan,
                 "inner_only": int((group.agreement == "inner_only").sum())
                 if has_exact else math.nan,
