@@ -52,6 +52,10 @@ _VACUOUS.setflags(write=False)
 PERPENDICULAR_FLOOR = 1e-9
 """A previous force whose part perpendicular to ``a_i`` is below this fraction of its size
 gives no tangent direction (it lies along the excluded cone's axis)."""
+DEEP_MISS = 0.1
+"""A force pushed out of its cone whose miss of (12) (``AllocationProblem.sphere_miss``)
+exceeds this fraction of its size lies deep in the excluded cone: its own direction would
+keep it on the side it came from, so its worth's direction replaces it."""
 
 
 
@@ -239,7 +243,11 @@ def linearization(problem: AllocationProblem, previous: np.ndarray | None,
         perp, size = _perpendicular(points, unit)
         mags = np.sqrt(np.einsum("ij,ij->i", points, points))
         taut = (mags >= slack_force) & (size > PERPENDICULAR_FLOOR * mags)
-        guide = ~taut if pushed is None else ~taut | pushed
+        guide = ~taut
+        if pushed is not None and pushed.any():
+            # only a force pushed deep into the excluded cone: one just outside its cone
+            # keeps its own direction (the plain convex-concave step)
+            guide = guide | (pushed & (problem.sphere_miss(points) > DEEP_MISS * mags))
         if prices is not None and guide.any():
             worth, worth_size = _perpendicular(rope_prices(problem, prices), unit)
             use = guide & (worth_size > PERPENDICULAR_FLOOR)
