@@ -125,7 +125,9 @@ def _reference(kind: str, case: str) -> tuple[float, float]:
 def test_prioritised_wrench_matches_a_brute_force_reference(spec, case):
     problem = paper_problem(**INFEASIBLE[case], tie_break=0.01, priority="force-first")
     answer = make_allocator(spec).solve(problem)
-    ref_force, ref_torque = _reference(spec.split(":")[0], case)
+    # the penalty passes of socp:cone=linearized reach the exact set
+    kind = "sqp" if spec == "socp:cone=linearized" else spec.split(":")[0]
+    ref_force, ref_torque = _reference(kind, case)
     force_miss = float(np.linalg.norm(answer.residual_force))
     torque_miss = float(np.linalg.norm(answer.residual_torque))
     tol = 2e-3 * max(1.0, float(np.abs(problem.wrench).max()))
