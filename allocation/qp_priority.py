@@ -14,16 +14,14 @@ keeps the Hessian positive definite for the active-set solvers.
 
 from __future__ import annotations
 
-import warnings
 from typing import TYPE_CHECKING
 
 import numpy as np
 import qpsolvers
-from qpsolvers.exceptions import QPError
 
 from .base import Outcome
 from .problem import AllocationProblem
-from .qp_qpsolvers import SETTINGS, _iterations, _status
+from .qp_qpsolvers import solve_ropes
 from .qp_rates import polyhedral_rows, rate_rows
 from .result import AllocationStatus
 from .sqp_layout import equality_blocks
@@ -61,23 +59,6 @@ def qp_least_residual(allocator: QPAllocator, problem: AllocationProblem,
     qp = qpsolvers.Problem(P=a_r.T @ a_r + REGULARISATION * np.diag(weights), q=-a_r.T @ r,
                            G=np.vstack([g_cone, g_rate]), h=np.concatenate([h_cone, h_rate]),
                            A=eq_a, b=eq_b)
-    solver = settings.solver
-    keywords = {"verbose": False, **SETTINGS.get(solver, lambda _: {})(settings)}
-    if "polishing" in keywords:  # OSQP prints when a phase has nothing to polish
-        keywords["polishing"] = False
     initvals = None if start is None else (np.asarray(start)[act] / scale).ravel()
-    what = "force" if force is None else "torque"
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            solution = qpsolvers.solve_problem(qp, solver=solver, initvals=initvals, **keywords)
-    except QPError as exc:
-        return Outcome(None, AllocationStatus.FAILED, 0,
-                       f"{what} residual by qpsolvers/{solver}: {type(exc).__name__}: {exc}")
-    status, detail = _status(solver, solution)
-    text = f"{what} residual by qpsolvers/{solver}: {detail}"
-    if not status.found or solution.x is None:
-        return Outcome(None, status, _iterations(solution), text)
-    out = np.zeros((n, 3))
-    out[act] = np.asarray(solution.x, dtype=float).reshape(k, 3) * scale
-    return Outcome(out, status, _iterations(solution), text)
+    what = "force residual" if force is None else "torque residual"
+    return solve_ropes(qp, settings, act, n, scale, initvals, what, polish=False)

@@ -153,3 +153,53 @@ def _iterations(solution: qpsolvers.Solution) -> int:
         if isinstance(value, int | np.integer):
             return int(value)
     return 0
+
+
+def solve_ropes(qp: qpsolvers.Problem, settings: QPSettings, act: np.ndarray, n: int,
+                scale: float, initvals: np.ndarray | None, what: str,
+                polish: bool = True) -> Outcome:
+    """Solve ``qp`` over the scaled forces of the ropes in service by the allocator's solver.
+
+    Parameters
+    ----------
+    qp : qpsolvers.Problem
+        The program in ``y = F[act] / scale``, stacked ``(3 k,)``.
+    settings : QPSettings
+        The allocator's solver and tolerances.
+    act : ndarray, shape (k,)
+        Indices of the ropes in service.
+    n : int
+        Number of ropes.
+    scale : float
+        The variables' scale (newtons).
+    initvals : ndarray, shape (3 k,), or None
+        Warm start in scaled variables.
+    what : str
+        What is solved, for the message.
+    polish : bool
+        ``False`` turns OSQP's polishing off (it prints when it has nothing to polish).
+
+    Returns
+    -------
+    Outcome
+        Forces ``(n, 3)`` (zero for ropes out of service) or ``None``, the status read from
+        the solver, its iterations and a message; an exception of qpsolvers is ``failed``.
+    """
+    solver = settings.solver
+    keywords = {"verbose": False, **SETTINGS.get(solver, lambda _: {})(settings)}
+    if not polish and "polishing" in keywords:
+        keywords["polishing"] = False
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            solution = qpsolvers.solve_problem(qp, solver=solver, initvals=initvals, **keywords)
+    except QPError as exc:
+        return Outcome(None, AllocationStatus.FAILED, 0,
+                       f"{what} by qpsolvers/{solver}: {type(exc).__name__}: {exc}")
+    status, detail = _status(solver, solution)
+    text = f"{what} by qpsolvers/{solver}: {detail}"
+    if not status.found or solution.x is None:
+        return Outcome(None, status, _iterations(solution), text)
+    forces = np.zeros((n, 3))
+    forces[act] = np.asarray(solution.x, dtype=float).reshape(act.size, 3) * scale
+    return Outcome(forces, status, _iterations(solution), text)

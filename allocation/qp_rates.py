@@ -13,19 +13,17 @@ go through qpsolvers with the allocator's solver; the others keep the in-place b
 from __future__ import annotations
 
 import math
-import warnings
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 import qpsolvers
-from qpsolvers.exceptions import QPError
 
 from .base import Outcome
 from .cones import InscribedCones, polyhedral_faces
 from .problem import AllocationProblem
-from .qp_qpsolvers import SETTINGS, _iterations, _status
+from .qp_qpsolvers import solve_ropes
 from .rates import RateLimits
-from .result import AllocationStatus
 from .sqp_layout import equality_blocks
 
 if TYPE_CHECKING:
@@ -97,20 +95,8 @@ def solve_with_rates(allocator: QPAllocator, problem: AllocationProblem) -> Outc
                            h=np.concatenate([h_cone, h_rate]),
                            A=equality_blocks(problem.arms[act]).reshape(6, 3 * k),
                            b=problem.wrench / scale)
-    solver = settings.solver
-    keywords = {"verbose": False, **SETTINGS.get(solver, lambda _: {})(settings)}
-    start = (previous[act] / scale).ravel()
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            solution = qpsolvers.solve_problem(qp, solver=solver, initvals=start, **keywords)
-    except QPError as exc:
-        return Outcome(None, AllocationStatus.FAILED, 0,
-                       f"rate-limited qp by qpsolvers/{solver}: {type(exc).__name__}: {exc}")
-    status, detail = _status(solver, solution)
-    text = f"rate-limited qp by qpsolvers/{solver}: {detail}"
-    if not status.found or solution.x is None:
-        return Outcome(None, status, _iterations(solution), text)
-    forces = np.zeros((n, 3))
-    forces[act] = np.asarray(solution.x, dtype=float).reshape(k, 3) * scale
-    return Outcome(forces, status, _iterations(solution), text, data.cost(forces))
+    outcome = solve_ropes(qp, settings, act, n, scale, (previous[act] / scale).ravel(),
+                          "rate-limited qp")
+    if outcome.forces is None:
+        return outcome
+    return replace(outcome, cost=data.cost(outcome.forces))
