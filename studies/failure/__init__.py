@@ -1,9 +1,13 @@
 """The failure science: agents fail mid-maneuver; which failures stay feasible.
 
-================================ ============================================================
-``studies.failure.study``         the failure study (``FailureSpec``, ``run_failure_study``)
+===================================== =======================================================
+``studies.failure.spec``              the failure study's spec (``FailureSpec``, from TOML)
+``studies.failure.choices``           the rope models, force limits and responses it crosses
+``studies.failure.metrics``           one run's failure metrics, recovery and outcome
+                                      (``failure_metrics``, ``RecoverySettings``)
+``studies.failure.study``             running the study (``run_failure_study``, ``failure.csv``)
 ``studies.failure.survivability_map`` the survivability map (``survivability``)
-================================ ============================================================"""
+===================================== ======================================================="""
 
 from __future__ import annotations
 
@@ -11,14 +15,14 @@ import importlib
 from typing import Any
 
 _EXPORTS = {
-    "FailureSpec": ".study",
-    "RecoverySettings": ".study",
+    "FailureSpec": ".spec",
+    "RecoverySettings": ".metrics",
     "FailureResult": ".study",
     "run_failure_study": ".study",
     "load_failure_table": ".study",
-    "failure_metrics": ".study",
-    "gust_error_bound": ".study",
-    "FAILURE_COLUMNS": ".study",
+    "failure_metrics": ".metrics",
+    "gust_error_bound": ".metrics",
+    "FAILURE_COLUMNS": ".metrics",
     "CSV": ".study",
     "METRICS_FILE": ".study",
     "SurvivabilityGrid": ".survivability_map",
