@@ -1,13 +1,15 @@
 """The failure science: agents fail mid-maneuver; which failures stay feasible.
 
-===================================== =======================================================
-``studies.failure.spec``              the failure study's spec (``FailureSpec``, from TOML)
-``studies.failure.choices``           the rope models, force limits and responses it crosses
-``studies.failure.metrics``           one run's failure metrics, recovery and outcome
-                                      (``failure_metrics``, ``RecoverySettings``)
-``studies.failure.study``             running the study (``run_failure_study``, ``failure.csv``)
-``studies.failure.survivability_map`` the survivability map (``survivability``)
-===================================== ======================================================="""
+====================================== ======================================================
+``studies.failure.spec``               the failure study's spec (``FailureSpec``, from TOML)
+``studies.failure.choices``            the rope models, force limits and responses it crosses
+``studies.failure.metrics``            one run's failure metrics, recovery and outcome
+                                       (``failure_metrics``, ``RecoverySettings``)
+``studies.failure.study``              running the study (``run_failure_study``, ``failure.csv``)
+``studies.failure.survivability_grid`` where the map looks (``SurvivabilityGrid``, its points)
+                                       and the failure sets
+``studies.failure.survivability_map``  the survivability map (``survivability``)
+====================================== ======================================================"""
 
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ _EXPORTS = {
     "FAILURE_COLUMNS": ".metrics",
     "CSV": ".study",
     "METRICS_FILE": ".study",
-    "SurvivabilityGrid": ".survivability_map",
+    "SurvivabilityGrid": ".survivability_grid",
     "survivability": ".survivability_map",
     "load_survivability": ".survivability_map",
 }

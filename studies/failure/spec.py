@@ -52,7 +52,7 @@ from ..errors import ScenarioError
 from ..scenario.model import Scenario
 from .choices import limit_choice, response_choice, rope_choice
 from .metrics import RecoverySettings
-from .survivability_map import agents_label, check_failure_sets
+from .survivability_grid import agents_label, check_failure_sets
 
 TOP_LEVEL = ("name", "description", "scenario", "allocators", "agents", "times", "delays",
              "kinds", "ropes", "force_limits", "responses", "overrides", "recovery")
