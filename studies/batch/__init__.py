@@ -1,12 +1,19 @@
 """Many runs of the closed loop, resumable and in parallel.
 
-========================== ==================================================================
-``studies.batch.spec``      sweep specs (``SweepSpec``) and the run tasks they expand to
-``studies.batch.worker``    one run where the work is; its completion marker
-``studies.batch.executors`` serial, local-process and dask.distributed executors
-``studies.batch.sweep``     ``run_sweep``: the resumable sweep and its summary table
-``studies.batch.manifest``  ``manifest.json``: what produced a result folder
-========================== =================================================================="""
+============================== ==============================================================
+``studies.batch.spec``          sweep specs (``SweepSpec``)
+``studies.batch.distributions`` a sweep's random draws (``Uniform``, ``Choice``)
+``studies.batch.spec_base``     what every study spec shares: TOML, base scenario, folder
+                                name, size limit, dotted-field checks
+``studies.batch.tasks``         the run tasks specs expand to (``RunTask``, ``run_id``)
+``studies.batch.runner``        ``run_batch``: the one resumable loop of sweeps and failure
+                                studies
+``studies.batch.store``         ``FolderStore``: a batch's folder, its lock, markers, tables
+``studies.batch.worker``        one run where the work is; its completion marker
+``studies.batch.executors``     serial, local-process and dask.distributed executors
+``studies.batch.sweep``         ``run_sweep``: the resumable sweep and its summary table
+``studies.batch.manifest``      ``manifest.json``: what produced a result folder
+============================== =============================================================="""
 
 from __future__ import annotations
 
@@ -18,7 +25,7 @@ _EXPORTS = {
     "load_summary": ".sweep",
     "SweepResult": ".sweep",
     "SweepSpec": ".spec",
-    "RunTask": ".spec",
+    "RunTask": ".tasks",
     "make_executor": ".executors",
 }
 

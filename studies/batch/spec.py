@@ -36,13 +36,10 @@ In random mode, samples that draw the same scenario are one run (they share the 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import itertools
 import json
 import math
 import os
-import re
-import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -52,18 +49,32 @@ import numpy as np
 from allocation import make_allocator
 
 from ..errors import ScenarioError
-from ..files import read_text_file
 from ..loop.allocators import check_allocators  # noqa: F401  (re-exported)
-from ..loop.result import SimulationLog, summarize
 from ..loop.timer import STAGES
 from ..scenario.model import Scenario
-from .manifest import package_version
+from .distributions import (
+    Choice,
+    Uniform,
+    check_distribution,
+    distribution,
+    is_distribution_table,
+)
+from .spec_base import (
+    FOLDER_NAME,
+    MAX_RUNS,
+    base_scenario,
+    check_field,
+    check_folder_name,
+    check_size,
+    check_str,
+    is_integer_field,
+    lookup,
+    read_spec,
+)
+from .tasks import RunTask, metric_names, run_id
 
 TOP_LEVEL = ("name", "description", "scenario", "mode", "allocators", "seeds", "samples",
              "random_seed", "metrics", "overrides", "grid", "random", "max_runs")
-MAX_RUNS = 10_000
-"""Batches larger than this are refused unless the spec (``max_runs``) or the caller raises
-the limit."""
 MODES = ("grid", "random")
 DEFAULT_METRICS = ("load_pos_rms", "load_att_rms", "rope_force_max", "quad_separation_min",
                    "solve_time_median")
@@ -73,75 +84,6 @@ TIMING_METRICS = ("solve_time_median", "solve_time_p95", "time_allocation", "tim
 """Summary metrics that measure the machine, not the run (they differ between repeats)."""
 SEED_FIELD = "simulation.seed"
 
-
-def metric_names() -> tuple[str, ...]:
-    """The keys of ``studies.loop.result.summarize``, in its order (asked of summarize itself, on a
-    one-sample log, so that the list cannot drift from it)."""
-    log = SimulationLog(1, 1, 1)
-    log.count = 1
-    return tuple(summarize(log, 1.0, 1.0, True, 1))
-
-
-def run_id(scenario: Mapping[str, Any], allocator_label: str, seed: int,
-           version: str | None = None) -> str:
-    """16 hex digits of SHA-256 over the scenario dict, allocator label, seed and version."""
-    blob = json.dumps({"scenario": scenario, "allocator": allocator_label, "seed": int(seed),
-                       "squadlift": package_version() if version is None else version},
-                      sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-
-@dataclasses.dataclass(frozen=True)
-class Uniform:
-    """``low <= x <= high`` uniformly (``log``: log-uniformly); ``low``/``high`` are numbers
-    or equal-length lists (one draw per entry)."""
-
-    low: float | tuple[float, ...]
-    high: float | tuple[float, ...]
-    log: bool = False
-
-    def draw(self, rng: np.random.Generator, integer: bool) -> Any:
-        low, high = np.asarray(self.low, dtype=float), np.asarray(self.high, dtype=float)
-        if integer:
-            value = rng.integers(low.astype(np.int64), high.astype(np.int64), endpoint=True)
-        elif self.log:
-            value = np.exp(rng.uniform(np.log(low), np.log(high)))
-        else:
-            value = rng.uniform(low, high)
-        return np.asarray(value).tolist()
-
-
-@dataclasses.dataclass(frozen=True)
-class Choice:
-    """One of ``values``, uniformly."""
-
-    values: tuple[Any, ...]
-
-    def draw(self, rng: np.random.Generator, integer: bool) -> Any:
-        return self.values[int(rng.integers(len(self.values)))]
-
-
-@dataclasses.dataclass(frozen=True)
-class RunTask:
-    """One run of a sweep: everything its worker needs (picklable, plain values).
-
-    ``params`` are the swept fields' values as the scenario holds them (``(field, value)``
-    pairs, in the spec's order); ``scenario`` is the full scenario dict.
-    """
-
-    run_id: str
-    index: int
-    allocator: str
-    allocator_label: str
-    seed: int
-    params: tuple[tuple[str, Any], ...]
-    scenario: dict[str, Any]
-
-    def row(self) -> dict[str, Any]:
-        """The identifying columns of its ``summary.csv`` row."""
-        return {"run_id": self.run_id, "allocator": self.allocator,
-                "allocator_label": self.allocator_label, "seed": self.seed,
-                **dict(self.params)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -171,7 +113,7 @@ class SweepSpec:
         if not isinstance(self.base, Scenario):
             raise ScenarioError("scenario", type(self.base).__name__, "must be a Scenario")
         check_folder_name("name", self.name)
-        _check_str("description", self.description)
+        check_str("description", self.description)
         if self.mode not in MODES:
             raise ScenarioError("mode", self.mode, f"must be one of {list(MODES)}")
         put(self, "allocators", check_allocators(self.allocators))
@@ -180,15 +122,15 @@ class SweepSpec:
         put(self, "metrics", _check_metrics(self.metrics))
         put(self, "overrides", _pairs("overrides", self.overrides))
         put(self, "grid", _pairs("grid", self.grid))
-        put(self, "random", tuple((f, _distribution(f, v)) for f, v in
-                                  _pairs("random", self.random, _is_distribution_table)))
+        put(self, "random", tuple((f, distribution(f, v)) for f, v in
+                                  _pairs("random", self.random, is_distribution_table)))
         self._check_mode_keys()
         if all(isinstance(v, list | tuple) for _, v in self.grid):
             check_size(self.count(), self.max_runs, "grid" if self.mode == "grid"
                        else "samples")
         base = self.base
         for field, value in self.overrides:
-            _check_field("overrides", field, value, base)
+            check_field("overrides", field, value, base)
         base = _with(base, dict(self.overrides), "overrides")
         seen = {f for f, _ in self.overrides}
         for section, fields in (("grid", [f for f, _ in self.grid]),
@@ -203,11 +145,11 @@ class SweepSpec:
                 raise ScenarioError(f"grid.{field}", values,
                                     "must be a non-empty list of values")
             for value in values:
-                _check_field("grid", field, value, base)
+                check_field("grid", field, value, base)
             if len({_key(v) for v in values}) != len(values):
                 raise ScenarioError(f"grid.{field}", values, "repeats a value")
         for field, dist in self.random:
-            _check_distribution(field, dist, base)
+            check_distribution(field, dist, base)
 
     def _check_mode_keys(self) -> None:
         if isinstance(self.random_seed, bool) or not isinstance(self.random_seed, int) \
@@ -281,7 +223,7 @@ class SweepSpec:
                     for combo in itertools.product(*(v for _, v in self.grid))]
         rng = np.random.default_rng(self.random_seed)
         base = self.base.to_dict()
-        columns = {field: [dist.draw(rng, _is_integer_field(base, field))
+        columns = {field: [dist.draw(rng, is_integer_field(base, field))
                            for _ in range(self.samples or 0)]
                    for field, dist in self.random}
         return [{f: columns[f][k] for f in columns} for k in range(self.samples or 0)]
@@ -307,7 +249,7 @@ class SweepSpec:
                                     f"{exc.reason} (in the run with {point})") from exc
             for seed in self.seeds:
                 data = scenario.with_values({SEED_FIELD: seed}).to_dict()
-                params = tuple((f, _lookup(data, f)) for f in point)
+                params = tuple((f, lookup(data, f)) for f in point)
                 for spec, label in zip(self.allocators, labels, strict=True):
                     rid = run_id(data, label, seed, version)
                     if rid in seen:
@@ -332,91 +274,6 @@ class SweepSpec:
         }
 
 
-# -- helpers -------------------------------------------------------------------------------
-def check_size(count: int, max_runs: int | None, what: str) -> None:
-    """Refuse a batch of ``count`` runs above ``max_runs`` (default ``MAX_RUNS``).
-
-    Raises
-    ------
-    ScenarioError
-        naming ``what`` (the spec's grid), the count and how to allow it.
-    """
-    if max_runs is not None and (isinstance(max_runs, bool) or not isinstance(max_runs, int)
-                                 or max_runs < 1):
-        raise ScenarioError("max_runs", max_runs, "must be an integer >= 1")
-    limit = MAX_RUNS if max_runs is None else max_runs
-    if count > limit:
-        raise ScenarioError(what, count, f"makes {count} runs, more than the limit of "
-                            f"{limit}; set max_runs = {count} in the spec (squadlift: "
-                            f"--max-runs {count}) to run them")
-
-
-FOLDER_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9 ._+-]*")
-"""What a spec's ``name`` may be: one folder name under ``results/sweeps/`` (or
-``results/failure/``), never a path, never empty."""
-
-
-def check_folder_name(key: str, value: Any) -> str:
-    """``value`` when it can name one output folder (``FOLDER_NAME``).
-
-    Raises
-    ------
-    ScenarioError
-        when it is not a string, is empty, holds a path separator or starts with a dot.
-    """
-    _check_str(key, value)
-    if not FOLDER_NAME.fullmatch(value):
-        raise ScenarioError(key, value, "must be a folder name: letters, digits, spaces and "
-                            ". _ + - "
-                            "starting with a letter or digit (no path, not empty)")
-    return value
-
-
-def _check_str(key: str, value: Any) -> None:
-    if not isinstance(value, str):
-        raise ScenarioError(key, value, "must be a string")
-
-
-def read_spec(source: str | os.PathLike[str], default_name: str
-              ) -> tuple[dict[str, Any], Path, str]:
-    """A spec's ``(table, folder, name)``: from a ``.toml`` path (its folder and file stem)
-    or from TOML text (the working directory and ``default_name``); errors name the spec."""
-    path: Path | None = None
-    if isinstance(source, os.PathLike) or (isinstance(source, str) and "\n" not in source
-                                           and source.strip().endswith(".toml")):
-        path = Path(source)
-        text = read_text_file(path, "spec")
-    else:
-        text = str(source)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError("spec", str(path) if path else "spec",
-                            f"is not valid TOML: {exc}") from exc
-    if path is None:
-        return data, Path.cwd(), default_name
-    return data, path.parent, path.stem
-
-
-def base_scenario(value: Any, folder: Path) -> Scenario:
-    """A spec's ``scenario`` key: ``None`` (the paper's), a TOML file name relative to the
-    spec's ``folder``, or an inline table; errors name the key."""
-    if value is None:
-        return Scenario.paper()
-    if isinstance(value, str):
-        path = Path(value) if Path(value).is_absolute() else folder / value
-        try:
-            return Scenario.from_toml(path)
-        except ScenarioError as exc:
-            raise ScenarioError(exc.field, exc.value, f"{exc.reason} (in {path})") from exc
-    if isinstance(value, Mapping):
-        try:
-            return Scenario.from_dict(value, "")
-        except ScenarioError as exc:
-            raise ScenarioError(f"scenario.{exc.field}", exc.value, exc.reason) from exc
-    raise ScenarioError("scenario", value, "must be a scenario file name or a table")
-
-
 def _check_seeds(seeds: Any) -> tuple[int, ...]:
     if isinstance(seeds, str) or not isinstance(seeds, Sequence) or not seeds:
         raise ScenarioError("seeds", seeds, "must be a non-empty list of integers >= 0")
@@ -438,9 +295,6 @@ def _check_metrics(metrics: Any) -> tuple[str, ...]:
                                 f"unknown metric; known: {', '.join(known)}")
     return tuple(metrics)
 
-
-def _is_distribution_table(value: Any) -> bool:
-    return isinstance(value, Mapping) and bool(value) and set(value) <= {"low", "high", "log"}
 
 
 def _pairs(section: str, table: Any, leaf: Any = None) -> tuple[tuple[str, Any], ...]:
@@ -472,67 +326,6 @@ def _pairs(section: str, table: Any, leaf: Any = None) -> tuple[tuple[str, Any],
     return tuple(out)
 
 
-def _distribution(field: str, value: Any) -> Uniform | Choice:
-    where = f"random.{field}"
-    if isinstance(value, Uniform | Choice):
-        return value
-    if isinstance(value, list | tuple):
-        if not value:
-            raise ScenarioError(where, value, "a list of choices must not be empty")
-        return Choice(tuple(value))
-    if not isinstance(value, Mapping):
-        raise ScenarioError(where, value, "must be {low = ..., high = ...} or a list of choices")
-    missing = [k for k in ("low", "high") if k not in value]
-    if missing:
-        raise ScenarioError(f"{where}.{missing[0]}", value, "is missing")
-    log = value.get("log", False)
-    if not isinstance(log, bool):
-        raise ScenarioError(f"{where}.log", log, "must be true or false")
-    low, high = value["low"], value["high"]
-    for key, bound in (("low", low), ("high", high)):
-        flat = bound if isinstance(bound, list | tuple) else [bound]
-        if not flat or not all(isinstance(b, int | float) and not isinstance(b, bool)
-                               and math.isfinite(b) for b in flat):
-            raise ScenarioError(f"{where}.{key}", bound, "must be a finite number or a list")
-    if isinstance(low, list | tuple) != isinstance(high, list | tuple) or (
-            isinstance(low, list | tuple) and len(low) != len(high)):
-        raise ScenarioError(where, value, "low and high must both be numbers or same-length "
-                            "lists")
-    lows, highs = np.atleast_1d(low), np.atleast_1d(high)
-    if np.any(lows > highs):
-        raise ScenarioError(f"{where}.high", high, f"must be >= low ({low})")
-    if log and np.any(lows <= 0):
-        raise ScenarioError(f"{where}.low", low, "must be > 0 for a log-uniform draw")
-    return Uniform(_as_tuple(low), _as_tuple(high), log)
-
-
-def _as_tuple(value: Any) -> Any:
-    return tuple(value) if isinstance(value, list | tuple) else value
-
-
-def _check_distribution(field: str, dist: Uniform | Choice, base: Scenario) -> None:
-    if isinstance(dist, Choice):
-        for value in dist.values:
-            _check_field("random", field, value, base)
-        return
-    integer = _is_integer_field(base.to_dict(), field)
-    for key in ("low", "high"):
-        bound = getattr(dist, key)
-        if integer:
-            bound = [int(b) for b in bound] if isinstance(bound, tuple) else int(bound)
-        else:
-            bound = list(bound) if isinstance(bound, tuple) else bound
-        _check_field("random", field, bound, base, suffix=f".{key}")
-
-
-def _check_field(section: str, field: str, value: Any, base: Scenario, suffix: str = "") -> None:
-    """``base.with_values({field: value})`` or a ScenarioError naming ``section.field``."""
-    try:
-        base.with_values({field: value})
-    except ScenarioError as exc:
-        raise ScenarioError(f"{section}.{field}{suffix}", value, str(exc)) from exc
-
-
 def _with(base: Scenario, values: Mapping[str, Any], section: str) -> Scenario:
     try:
         return base.with_values(values)
@@ -540,19 +333,12 @@ def _with(base: Scenario, values: Mapping[str, Any], section: str) -> Scenario:
         raise ScenarioError(f"{section}.{exc.field}", exc.value, exc.reason) from exc
 
 
-def _lookup(data: Mapping[str, Any], dotted: str) -> Any:
-    node: Any = data
-    for part in dotted.split("."):
-        node = node.get(part) if isinstance(node, Mapping) else None
-    return node
-
-
-def _is_integer_field(data: Mapping[str, Any], dotted: str) -> bool:
-    value = _lookup(data, dotted)
-    if isinstance(value, list) and value:
-        value = value[0]
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
 def _key(value: Any) -> str:
     return json.dumps(value, sort_keys=True)
+
+
+# the sweep spec's names and, re-exported, those of the run tasks and of every study's spec
+__all__ = ["DEFAULT_METRICS", "FOLDER_NAME", "MAX_RUNS", "MODES", "SEED_FIELD", "TIMING_METRICS",
+           "TOP_LEVEL", "Choice", "RunTask", "SweepSpec", "Uniform", "base_scenario",
+           "check_allocators", "check_folder_name", "check_size", "metric_names", "read_spec",
+           "run_id"]

@@ -40,15 +40,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..batch.spec import (
-    RunTask,
-    base_scenario,
-    check_allocators,
-    check_folder_name,
-    read_spec,
-    run_id,
-)
+from ..batch.spec_base import base_scenario, check_folder_name, read_spec
+from ..batch.tasks import RunTask, run_id
 from ..errors import ScenarioError
+from ..loop.allocators import check_allocators
 from ..scenario.model import Scenario
 from .choices import limit_choice, response_choice, rope_choice
 from .metrics import RecoverySettings

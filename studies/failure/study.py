@@ -31,8 +31,8 @@ import pandas as pd
 
 from ..batch.executors import make_executor
 from ..batch.runner import Batch, announce, check_size, run_batch
-from ..batch.spec import RunTask, metric_names
 from ..batch.store import FolderStore
+from ..batch.tasks import RunTask, metric_names
 from ..batch.worker import execute_run, failure_row
 from ..files import write_json
 from ..scenario.model import Scenario

@@ -58,9 +58,9 @@ import pandas as pd
 from allocation import AllocationError, AllocationProblem, make_allocator
 from dynamics.rotations import rotation
 
-from ..batch.spec import check_allocators
 from ..errors import ScenarioError
 from ..files import write_csv
+from ..loop.allocators import check_allocators
 from ..scenario.model import Scenario
 from .survivability_grid import (
     MapPoint,
