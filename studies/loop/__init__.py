@@ -1,10 +1,14 @@
 """The closed loop of the paper's Figure 2 and what it returns.
 
-======================== ====================================================================
+============================ ================================================================
 ``studies.loop.closed_loop`` ``simulate(scenario, allocator)`` and the ``ClosedLoop`` it steps
-``studies.loop.result``   ``SimulationResult`` (time series, summary metrics, files)
-``studies.loop.comparison`` several allocators in the same loop, side by side (``compare``)
-======================== ===================================================================="""
+``studies.loop.plant``       the plant as the loop drives it, with the failures applied inside
+``studies.loop.models``      the quad-rotor models, envelope and adaptive parameters it builds
+``studies.loop.timer``       ``StageTimer``: each stage of each sample timed
+``studies.loop.result``      ``SimulationResult`` (time series, summary metrics, files)
+``studies.loop.comparison``  several allocators in the same loop, side by side (``compare``)
+``studies.loop.allocators``  a study's allocator list, checked
+============================ ================================================================"""
 
 from __future__ import annotations
 

@@ -24,7 +24,6 @@ detection delay.
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 import warnings
@@ -36,7 +35,6 @@ import numpy as np
 from allocation import Allocation, AllocationProblem, Allocator, make_allocator
 from allocation.problem import batch_violations
 from control import (
-    AdaptiveParams,
     CommandGenerator,
     FilteredCommand,
     FilterSpec,
@@ -49,7 +47,7 @@ from control import (
 from control.envelope import horizontal_budget
 from control.load import LoadCommand
 from control.load_frame import LoadFrameCommandGenerator
-from control.quad import QuadCommand, ThrustEnvelope
+from control.quad import QuadCommand
 from control.trajectory import LoadReference
 from control.transition import hanging_attitude
 from dynamics.errors import ModelError
@@ -62,11 +60,13 @@ from dynamics.rotations import (
     thrust_attitude,
     world_rate_map,
 )
-from dynamics.system import CoupledSystem, PlantInput
+from dynamics.system import CoupledSystem
 from dynamics.wind import GaussianGust
 
 from ..errors import DivergenceError, ScenarioError
 from ..scenario.model import Scenario
+from .models import adaptive_params, quadrotor, thrust_envelope, warn_unphysical_inertia
+from .plant import FailureSchedule, LoopPlant, failure_masks
 from .result import SimulationLog, SimulationResult, summarize
 from .timer import STAGES, StageTimer
 
@@ -144,8 +144,8 @@ class ClosedLoop:
                                    np.diag(s.load.inertia) * s.model.load_inertia,
                                    name="load_model")
         if unphysical:
-            _warn_unphysical_inertia(tuple(s.load.inertia))
-        quad = _quad(s, 1.0, 1.0, "quad")
+            warn_unphysical_inertia(tuple(s.load.inertia))
+        quad = quadrotor(s, 1.0, 1.0, "quad")
         if s.rope.model == "ideal":
             rope: IdealRope | ElasticRope = IdealRope(s.rope.length)
         else:
@@ -158,7 +158,7 @@ class ClosedLoop:
                                         wind_on_quads=s.wind.on_quads),
                           failures, s.simulation.substeps)
         m = s.model
-        quad_model = _quad(s, m.quad_mass, m.quad_inertia, "quad_model")
+        quad_model = quadrotor(s, m.quad_mass, m.quad_inertia, "quad_model")
         lc = s.load_control
         load_controller = LoadController(load_model, LoadGains(
             lc.kp_position, lc.kd_position, lc.kp_attitude, lc.kd_attitude))
@@ -176,7 +176,7 @@ class ClosedLoop:
             QuadGains(qc.kp_position, qc.kd_position, qc.kp_attitude, qc.kd_attitude),
             n=n, dt=s.simulation.dt,
             attitude_filter=FilterSpec(qc.attitude_filter_frequency, qc.attitude_filter_damping),
-            adaptive_params=_adaptive(s), envelope=_envelope(s, quad_model))
+            adaptive_params=adaptive_params(s), envelope=thrust_envelope(s, quad_model))
         t = s.trajectory
         trajectory = Helix(t.radius, t.angular_rate, t.climb_rate, t.start_height)
         compliance = 0.0 if s.rope.model == "ideal" else 1.0 / s.rope.stiffness
@@ -324,25 +324,6 @@ class ClosedLoop:
         return qcmd, weights
 
 
-def _quad(s: Scenario, mass_scale: float, inertia_scale: float, name: str) -> Quadrotor:
-    q = s.quad
-    return Quadrotor(q.mass * mass_scale, np.diag(q.inertia) * inertia_scale, q.arm_length,
-                     q.thrust_factor, q.drag_factor, q.max_rotor_speed, name=name)
-
-
-def _envelope(s: Scenario, model: Quadrotor) -> ThrustEnvelope:
-    """The thrust envelope of ``failure_response.envelope``: tilt ``quad_control.max_tilt``
-    (less ``tilt_margin``) and the rotors' total thrust less ``allocation.thrust_reserve``
-    (kept for the attitude loop: at full thrust the desaturation has no torque left and the
-    attitude drifts); without it, the controller's safety clamp (60 degrees)."""
-    if not s.failure_response.uses("envelope"):
-        return ThrustEnvelope()
-    qc = s.quad_control
-    tilt = max(qc.max_tilt - s.failure_response.tilt_margin, 0.5 * qc.max_tilt)
-    top = (1.0 - s.allocation.thrust_reserve) * model.max_thrust  # the rest: attitude
-    return ThrustEnvelope(max_tilt=tilt, max_thrust=top, max_tilt_rate=qc.max_tilt_rate)
-
-
 def transition_budget(loop: ClosedLoop, forces: np.ndarray) -> np.ndarray:
     """Each survivor's acceleration budget (m/s^2) ``(n,)`` for a failure transition: the
     ``transition_budget`` share of its horizontal room inside the envelope while it holds
@@ -354,98 +335,6 @@ def transition_budget(loop: ClosedLoop, forces: np.ndarray) -> np.ndarray:
                              forces[:, 1]), q.mass, math.tan(env.max_tilt), env.max_thrust)
     return np.maximum(r.transition_budget * room, r.min_budget)
 
-
-def _adaptive(s: Scenario) -> tuple[AdaptiveParams, AdaptiveParams]:
-    a = s.adaptive
-    common = dict(enabled=a.enabled, hidden=a.hidden, alpha=a.alpha, gamma_w=a.gamma_w,
-                  gamma_v=a.gamma_v, kappa=a.kappa, initial_weight_scale=a.initial_weight_scale)
-    position = AdaptiveParams(**common, lyapunov_q=a.position_q,
-                              input_scales=a.position_input_scales, seed=s.simulation.seed)
-    attitude = AdaptiveParams(**common, lyapunov_q=a.attitude_q,
-                              input_scales=a.attitude_input_scales, seed=s.simulation.seed + 1)
-    return position, attitude
-
-
-@functools.cache
-def _warn_unphysical_inertia(inertia: tuple[float, ...]) -> None:
-    """One ``UnphysicalInertiaWarning`` line per process and inertia, however many loops are
-    built (a sweep builds one per run, in every worker)."""
-    warnings.warn_explicit(
-        f"load.inertia {list(inertia)} breaks the triangle inequality (no real body has it; "
-        "studies.scenario.BOX_INERTIA is a physical alternative); simulating anyway",
-        UnphysicalInertiaWarning, filename="squadlift", lineno=0)
-
-
-class FailureSchedule:
-    """The scenario's failure events as masks over time: what the plant suffers (a cut rope
-    transmits nothing, a quad-rotor whose motors stopped gives no thrust and pulls nothing)
-    and which agents the allocator still counts on (after each event's detection delay)."""
-
-    def __init__(self, scenario: Scenario):
-        self.n = scenario.n
-        self.events = tuple(scenario.failures)
-
-    def masks(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(rope_intact, motor_ok, active)`` ``(n,)`` bool at time ``t``."""
-        intact, motor, active = (np.ones(self.n, dtype=bool) for _ in range(3))
-        for event in self.events:
-            if t >= event.time:
-                (intact if event.kind == "rope_cut" else motor)[event.agent] = False
-            if t >= event.time + event.detection_delay:
-                active[event.agent] = False
-        return intact, motor, active
-
-    def active(self, t: float) -> np.ndarray | None:
-        """The agents in service for the allocation ``(n,)``, or ``None`` (no failures)."""
-        return self.masks(t)[2] if self.events else None
-
-
-def failure_masks(scenario: Scenario, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(rope_intact, motor_ok, active)`` ``(n,)`` at time ``t``: what the plant suffers and
-    which agents the allocator still counts on (failed ones after their detection delay)."""
-    return FailureSchedule(scenario).masks(t)
-
-
-class LoopPlant:
-    """The plant P of Figure 2 as the loop drives it: the coupled system with the failure
-    schedule applied inside (cut ropes and stopped motors masked here, nowhere else).
-
-    ``forces(t, x, allocated)`` is what the ropes apply to the load ``(n, 3)`` at state ``x``;
-    ``step(t, x, dt, rotor_speeds_sq, allocated)`` advances one sample (RK4)."""
-
-    def __init__(self, system: CoupledSystem, failures: FailureSchedule, substeps: int):
-        self.system = system
-        self.failures = failures
-        self.substeps = substeps
-        self.ideal = isinstance(system.rope, IdealRope)
-        self._idle = np.zeros((system.n, 4))
-
-    def _masks(self, t: float) -> tuple[np.ndarray | None, np.ndarray | None]:
-        if not self.failures.events:
-            return None, None
-        intact, motor, _ = self.failures.masks(t)
-        return intact, motor
-
-    def forces(self, t: float, x: np.ndarray, allocated: np.ndarray) -> np.ndarray:
-        """Force each rope applies to the load ``(n, 3)`` at ``t``, ``x``: ideal ropes transmit
-        the allocated forces (nothing from a quad-rotor without motors, nothing through a
-        cut rope), elastic ones their tension."""
-        intact, motor = self._masks(t)
-        if self.ideal:
-            if motor is None:
-                return allocated
-            return allocated * (motor & intact)[:, None]
-        return self.system.rope_forces(x, PlantInput(self._idle, None, intact, motor))
-
-    def step(self, t: float, x: np.ndarray, dt: float, rotor_speeds_sq: np.ndarray,
-             allocated: np.ndarray) -> np.ndarray:
-        """The state ``(12 (n + 1),)`` at ``t + dt`` (RK4, ``CoupledSystem.advance``)."""
-        intact, motor = self._masks(t)
-        transmitted = None
-        if self.ideal:  # ideal ropes transmit the allocated forces, none without motors
-            transmitted = allocated if motor is None else allocated * motor[:, None]
-        return self.system.advance(t, x, dt, rotor_speeds_sq, transmitted, intact, motor,
-                                   self.substeps)
 
 
 def resolve_allocator(allocator: str | Allocator) -> Allocator:

@@ -1,0 +1,88 @@
+"""The plant P of Figure 2 as the loop drives it (``LoopPlant``), with the scenario's failure
+events as masks over time (``FailureSchedule``, ``failure_masks``): a cut rope transmits
+nothing, a quad-rotor whose motors stopped gives no thrust, and after its detection delay a
+failed agent is out of the allocation."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dynamics.ropes import IdealRope
+from dynamics.system import CoupledSystem, PlantInput
+
+from ..scenario.model import Scenario
+
+
+class FailureSchedule:
+    """The scenario's failure events as masks over time: what the plant suffers (a cut rope
+    transmits nothing, a quad-rotor whose motors stopped gives no thrust and pulls nothing)
+    and which agents the allocator still counts on (after each event's detection delay)."""
+
+    def __init__(self, scenario: Scenario):
+        self.n = scenario.n
+        self.events = tuple(scenario.failures)
+
+    def masks(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(rope_intact, motor_ok, active)`` ``(n,)`` bool at time ``t``."""
+        intact, motor, active = (np.ones(self.n, dtype=bool) for _ in range(3))
+        for event in self.events:
+            if t >= event.time:
+                (intact if event.kind == "rope_cut" else motor)[event.agent] = False
+            if t >= event.time + event.detection_delay:
+                active[event.agent] = False
+        return intact, motor, active
+
+    def active(self, t: float) -> np.ndarray | None:
+        """The agents in service for the allocation ``(n,)``, or ``None`` (no failures)."""
+        return self.masks(t)[2] if self.events else None
+
+
+def failure_masks(scenario: Scenario, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(rope_intact, motor_ok, active)`` ``(n,)`` at time ``t``: what the plant suffers and
+    which agents the allocator still counts on (failed ones after their detection delay)."""
+    return FailureSchedule(scenario).masks(t)
+
+
+class LoopPlant:
+    """The plant P of Figure 2 as the loop drives it: the coupled system with the failure
+    schedule applied inside (cut ropes and stopped motors masked here, nowhere else).
+
+    ``forces(t, x, allocated)`` is what the ropes apply to the load ``(n, 3)`` at state ``x``;
+    ``step(t, x, dt, rotor_speeds_sq, allocated)`` advances one sample (RK4)."""
+
+    def __init__(self, system: CoupledSystem, failures: FailureSchedule, substeps: int):
+        self.system = system
+        self.failures = failures
+        self.substeps = substeps
+        self.ideal = isinstance(system.rope, IdealRope)
+        self._idle = np.zeros((system.n, 4))
+
+    def _masks(self, t: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+        if not self.failures.events:
+            return None, None
+        intact, motor, _ = self.failures.masks(t)
+        return intact, motor
+
+    def forces(self, t: float, x: np.ndarray, allocated: np.ndarray) -> np.ndarray:
+        """Force each rope applies to the load ``(n, 3)`` at ``t``, ``x``: ideal ropes transmit
+        the allocated forces (nothing from a quad-rotor without motors, nothing through a
+        cut rope), elastic ones their tension."""
+        intact, motor = self._masks(t)
+        if self.ideal:
+            if motor is None:
+                return allocated
+            return allocated * (motor & intact)[:, None]
+        return self.system.rope_forces(x, PlantInput(self._idle, None, intact, motor))
+
+    def step(self, t: float, x: np.ndarray, dt: float, rotor_speeds_sq: np.ndarray,
+             allocated: np.ndarray) -> np.ndarray:
+        """The state ``(12 (n + 1),)`` at ``t + dt`` (RK4, ``CoupledSystem.advance``)."""
+        intact, motor = self._masks(t)
+        transmitted = None
+        if self.ideal:  # ideal ropes transmit the allocated forces, none without motors
+            transmitted = allocated if motor is None else allocated * motor[:, None]
+        return self.system.advance(t, x, dt, rotor_speeds_sq, transmitted, intact, motor,
+                                   self.substeps)
+
+
+__all__ = ["FailureSchedule", "LoopPlant", "failure_masks"]
