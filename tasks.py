@@ -5,7 +5,8 @@
     python3 tasks.py test [ARGS...]   run the test suite (what .ci/run calls)
     python3 tasks.py lock             refresh constraints.txt from the tested .venv
 
-Each creates ``.venv`` and installs the project (editable, with its test extras) when the
+Each creates ``.venv`` and installs the project (editable, with its test extras, and the
+example plug-in package ``examples/smooth-allocator``) when the
 virtual environment is missing or ``pyproject.toml`` or ``constraints.txt`` changed since the
 last install. The install is constrained to ``constraints.txt``: the exact versions the test
 suite passed with, so a fresh clone gets what was tested. ``lock`` rewrites it from the
@@ -26,11 +27,15 @@ ROOT = Path(__file__).resolve().parent
 VENV = ROOT / ".venv"
 STAMP = VENV / ".squadlift-install-stamp"
 CONSTRAINTS = ROOT / "constraints.txt"
+PLUGIN = ROOT / "examples" / "smooth-allocator"
+"""The example plug-in package, installed (editable) beside the project: notebook 02 and the
+README compare it with the built-in allocators by its entry-point name ``smooth``."""
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 
 
 def _fingerprint() -> str:
     digest = hashlib.sha256((ROOT / "pyproject.toml").read_bytes())
+    digest.update((PLUGIN / "pyproject.toml").read_bytes())
     if CONSTRAINTS.exists():
         digest.update(CONSTRAINTS.read_bytes())
     return digest.hexdigest()
@@ -47,7 +52,7 @@ def ensure_environment() -> Path:
         constraints = ["-c", str(CONSTRAINTS)] if CONSTRAINTS.exists() else []
         subprocess.run(
             [str(python), "-m", "pip", "install", "--quiet", "-e", f"{ROOT}[test]",
-             *constraints],
+             "-e", str(PLUGIN), *constraints],
             check=True,
             cwd=ROOT,
         )

@@ -11,7 +11,6 @@ subclass's ``_least_residual`` phases (``allocation.priority``).
 
 from __future__ import annotations
 
-import importlib
 import math
 import time
 from abc import ABC, abstractmethod
@@ -21,16 +20,9 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .errors import AllocationError
+from .plugins import REGISTRY, construct, find_source, is_class_path, plugin_sources
 from .problem import AllocationProblem
 from .result import Allocation, AllocationStatus
-
-REGISTRY: dict[str, str] = {
-    "sqp": "allocation.sqp:SQPAllocator",
-    "socp": "allocation.socp:SOCPAllocator",
-    "qp": "allocation.qp:QPAllocator",
-    "pinv": "allocation.pinv:PinvAllocator",
-}
-"""Allocator name -> ``module:Class``; imported on first use (cvxpy is slow to import)."""
 
 
 @dataclass(frozen=True)
@@ -179,35 +171,56 @@ def _guarded(call: Any, problem: AllocationProblem) -> Outcome:
         return Outcome(None, AllocationStatus.FAILED, 0, f"{type(exc).__name__}: {exc}")
 
 
-def available_allocators() -> list[str]:
-    """Names accepted by ``make_allocator``."""
-    return sorted(REGISTRY)
+def available_allocators(plugins: bool = False) -> list[str]:
+    """Names accepted by ``make_allocator``: the built-in ones, and with ``plugins`` the
+    usable entry points of ``allocation.plugins.ENTRY_POINT_GROUP`` too (not imported)."""
+    names = set(REGISTRY)
+    if plugins:
+        names.update(s.name for s in plugin_sources() if s.problem is None)
+    return sorted(names)
 
 
 def make_allocator(name: str, **options: Any) -> Allocator:
-    """An allocator by registry name with its options, e.g. ``make_allocator("qp",
-    backend="daqp")``. A name may carry options after a colon, as in ``"qp:backend=daqp"``
-    (see ``parse_spec``)."""
+    """An allocator from its spec and options, e.g. ``make_allocator("qp", backend="daqp")``.
+
+    ``name`` is a built-in name, a plug-in's entry-point name or a ``module:Class`` path
+    (``allocation.plugins``), optionally followed by options after a colon, as in
+    ``"qp:backend=daqp"`` or ``"mypkg.alloc:MyAllocator:weight=0.1"`` (``parse_spec``);
+    keyword ``options`` win over the spec's. A plug-in's allocator is labelled by the name it
+    was made by.
+
+    Raises
+    ------
+    AllocationError
+        For a bad option; ``allocation.plugins.PluginError`` (a subclass) for a name that is
+        unknown or a plug-in that cannot be imported, is no ``Allocator`` or refuses its
+        options, with one line naming it.
+    """
+    spec = name
     if ":" in name:
         name, parsed = parse_spec(name)
         options = {**parsed, **options}
-    if name not in REGISTRY:
-        raise AllocationError("allocator", name,
-                              f"unknown allocator; available: {', '.join(available_allocators())}")
-    module_name, class_name = REGISTRY[name].split(":")
-    cls = getattr(importlib.import_module(module_name), class_name)
-    try:
-        return cls(**options)
-    except TypeError as exc:
-        raise AllocationError(f"{name} options", options, str(exc)) from exc
+    source = find_source(name)
+    cls = source.load()
+    allocator = construct(cls, source, spec, options)
+    if not source.builtin and allocator.name != name:
+        allocator.name = name  # the label names the allocator as the spec did
+        allocator._label = None
+    return allocator
 
 
 def parse_spec(spec: str) -> tuple[str, dict[str, Any]]:
     """``"socp:cone=linearized,backend=cvxpy"`` -> ``("socp", {"cone": ..., ...})``.
 
-    Values are read as int, float or bool (``true``/``false``) when they look like one.
+    A spec that starts with a ``module:Class`` path (anything but a built-in name followed
+    by an identifier) keeps it as the name: ``"mypkg.alloc:MyAllocator:weight=0.1"`` ->
+    ``("mypkg.alloc:MyAllocator", {"weight": 0.1})``. Values are read as int, float, bool
+    (``true``/``false``) or None (``none``/``null``) when they look like one.
     """
     name, _, rest = spec.partition(":")
+    head, colon, tail = rest.partition(":")
+    if name.strip() not in REGISTRY and is_class_path(f"{name.strip()}:{head.strip()}"):
+        name, rest = f"{name.strip()}:{head.strip()}", tail if colon else ""
     options: dict[str, Any] = {}
     for item in filter(None, (part.strip() for part in rest.split(","))):
         key, sep, value = item.partition("=")

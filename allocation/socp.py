@@ -22,9 +22,7 @@ Backends (``allocation.socp_clarabel``, ``allocation.socp_cvxpy``) solve the sam
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -39,27 +37,14 @@ from .socp_clarabel import BackendAnswer, ClarabelBackend
 from .socp_data import ConeRows, Linearization, inscribed_rows, sample_data
 from .socp_penalty import PassAnswer, PenaltySettings, penalty_passes
 from .socp_rates import solve_with_rates
+from .statuses import CLARABEL_STATUS
 
 CONES = ("inscribed", "linearized")
 BACKENDS = ("clarabel", "cvxpy")
 AUTO = "auto"
 
-STATUS_MAP: Mapping[str, AllocationStatus] = MappingProxyType({
-    "Solved": AllocationStatus.OPTIMAL,
-    "AlmostSolved": AllocationStatus.INACCURATE,
-    "PrimalInfeasible": AllocationStatus.INFEASIBLE,
-    "AlmostPrimalInfeasible": AllocationStatus.INFEASIBLE,
-    # the objective is bounded below by 0: a dual-infeasibility claim is a breakdown
-    "DualInfeasible": AllocationStatus.FAILED,
-    "AlmostDualInfeasible": AllocationStatus.FAILED,
-    "MaxIterations": AllocationStatus.FAILED,
-    "MaxTime": AllocationStatus.FAILED,
-    "NumericalError": AllocationStatus.FAILED,
-    "InsufficientProgress": AllocationStatus.FAILED,
-    "CallbackTerminated": AllocationStatus.FAILED,
-    "Unsolved": AllocationStatus.FAILED,
-})
-"""Clarabel's status text -> ``AllocationStatus``; anything unlisted is ``FAILED``."""
+STATUS_MAP = CLARABEL_STATUS
+"""Clarabel's status text -> ``AllocationStatus`` (``allocation.statuses``)."""
 
 USABLE_TOLERANCE = 1e-5
 """Relative accuracy at which a FAILED solver's last iterate is still accepted as
@@ -179,6 +164,15 @@ class SOCPAllocator(Allocator):
 
     name = "socp"
 
+    def __new__(cls, *args: Any, **kwargs: Any) -> SOCPAllocator:
+        backend = kwargs.get("backend", args[1] if len(args) > 1 else "clarabel")
+        if cls is SOCPAllocator and backend == "cvxpy":
+            # the cvxpy backend is a CvxpyAllocator subclass (allocation.socp_cvxpy)
+            from .socp_cvxpy import CvxpySOCPAllocator  # cvxpy is slow to import
+
+            return CvxpySOCPAllocator.__new__(CvxpySOCPAllocator, *args, **kwargs)
+        return super().__new__(cls)
+
     def __init__(self, cone: str = "inscribed", backend: str = "clarabel", margin: float = 0.0,
                  passes: int | str = AUTO, tolerance: float = 1e-8, max_iterations: int = 200,
                  slack_force: float = 1e-3, max_passes: int = 50, penalty: float = 10.0,
@@ -209,8 +203,9 @@ class SOCPAllocator(Allocator):
 
     @property
     def backend(self) -> Any:
-        """The backend object: ``ClarabelBackend`` (``setups`` counts its solver builds) or
-        ``CvxpyBackend`` (``builds`` counts its Problem compilations)."""
+        """The backend object: ``ClarabelBackend`` (``setups`` counts its solver builds), or
+        for ``backend="cvxpy"`` the allocator itself, a ``CvxpyAllocator`` (``builds``
+        counts its Problem compilations)."""
         return self._backend
 
     @property
@@ -237,12 +232,11 @@ class SOCPAllocator(Allocator):
         self._prices = None
 
     def _make_backend(self) -> Any:
-        opts = self.config
-        if opts.backend == "clarabel":
-            return ClarabelBackend(opts.tolerance, opts.max_iterations)
-        from .socp_cvxpy import CvxpyBackend  # cvxpy is slow to import
+        return ClarabelBackend(self.config.tolerance, self.config.max_iterations)
 
-        return CvxpyBackend(opts.tolerance, opts.max_iterations)
+    def _backend_solve(self, problem: AllocationProblem, data: Any) -> BackendAnswer:
+        """One program of ``data`` (``socp_data.SampleData``) by the backend."""
+        return self._backend.solve(data)
 
     def _reset(self) -> None:
         """Forget the previous answer and its multipliers. The backend's solver workspaces
@@ -310,7 +304,7 @@ class SOCPAllocator(Allocator):
                                       problem.mask, self.config.tolerance,
                                       self.config.max_iterations)
         else:
-            answer = self._backend.solve(data)
+            answer = self._backend_solve(problem, data)
         status = STATUS_MAP.get(answer.status.split(" ")[0], AllocationStatus.FAILED)
         text = (f"{what}, {self.config.backend}/Clarabel {answer.status} after "
                 f"{answer.iterations} iterations")

@@ -1,24 +1,123 @@
-"""The ``socp`` allocator's "cvxpy" backend: one DPP-parametrised cvxpy Problem per size.
+"""``socp:backend=cvxpy``: the ``socp`` allocator as one ``CvxpyAllocator`` subclass.
 
 The same program as ``allocation.socp_clarabel`` (its docstring lists the rows), written
-with cvxpy parameters for everything that changes between samples: the equality matrix of
-(10) (tie-point arms, inactive ropes' columns zeroed), the wrench, the bound rows and each
-rope's cone rows ``G_i F_i + h_i in SOC(3)`` (inscribed cone or linearisation data) and,
-for the penalty passes, the slack weight. The Problem is built and checked to be DPP once
-per ``n`` and kind (with or without slacks; ``builds`` counts it); a sample only
-sets parameter values and calls ``solve`` with Clarabel, so cvxpy reuses its compiled
-canonicalisation and (``warm_start=True``, presolve off) updates Clarabel's data in place.
+against the base's Parameters (the matrix of (10) with inactive ropes' columns zeroed, the
+wrench, the active mask for (13), the bound rows, the tie-break, all in units of the
+sample's scale, ``socp_data.SampleData.scale``) and this subclass's own: each rope's cone
+rows ``G_i F_i + h_i in SOC(3)`` (inscribed cone or linearisation data) and, for the
+penalty passes, the slack weight. The base compiles one DPP Problem per ``n`` and
+``variant`` (with or without slacks; ``builds`` counts them), sets the Parameters per
+sample and solves with Clarabel (``warm_start=True``, presolve off: cvxpy updates
+Clarabel's data in place). ``SOCPAllocator`` (the passes, the rate limits, the prioritised
+wrench) drives it through ``_backend_solve``.
 """
 
 from __future__ import annotations
 
-import warnings
+from typing import Any
 
 import cvxpy as cp
 import numpy as np
 
+from .cvxpy_allocator import CvxpyAllocator, Formulation, Parameters, ProgramAnswer
+from .problem import AllocationProblem
+from .socp import SOCPAllocator
 from .socp_clarabel import RETRY_ON, RETRY_SETTINGS, BackendAnswer, answer, solver_settings
 from .socp_data import SampleData
+
+
+class CvxpySOCPAllocator(SOCPAllocator, CvxpyAllocator):
+    """``SOCPAllocator(backend="cvxpy")`` (``SOCPAllocator`` documents the options): the
+    passes of ``SOCPAllocator`` over Problems written as a ``CvxpyAllocator``."""
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        options = solver_settings(self.config.tolerance, self.config.max_iterations)
+        del options["verbose"]  # cvxpy sets it from its own argument
+        self.solver_options = options
+
+    def options(self) -> dict[str, Any]:
+        return SOCPAllocator.options(self)
+
+    def _make_backend(self) -> Any:
+        return self
+
+    def _reset(self) -> None:
+        SOCPAllocator._reset(self)
+        CvxpyAllocator._reset(self)
+
+    def reset_backend(self) -> None:
+        """Drop the compiled Problems too (the next sample compiles again)."""
+        self._programs = {}
+        self._last = None
+
+    def scale(self, problem: AllocationProblem) -> float:
+        """The largest force component asked, at least 1 N (``socp_data.sample_data``)."""
+        return max(1.0, float(np.abs(problem.force).max()))
+
+    def formulate(self, p: Parameters) -> Formulation:
+        n, slacks = p.n, bool(p.variant)
+        x = cp.Variable(3 * n, name="forces")
+        t = cp.Variable(n, name="magnitudes")
+        sigma = cp.Variable(n, name="slacks") if slacks else None
+        penalty = cp.Parameter(nonneg=True, name="penalty") if slacks else None
+        gains = [cp.Parameter((n, 3), name=f"cone_gain_{j}") for j in range(3)]
+        offsets = cp.Parameter((3, n), name="cone_offset")
+        forces = cp.reshape(x, (n, 3), order="C")
+        s = [cp.sum(cp.multiply(g, forces), axis=1) + offsets[j] for j, g in enumerate(gains)]
+        constraints = [
+            p.equality @ x == p.wrench,  # (10)
+            cp.multiply(p.active, forces[:, 2]) >= -p.inactive,  # (13)
+            cp.multiply(p.bound_gain, t) <= p.bound_value,
+        ]
+        objective = cp.sum(t)  # (14)
+        if slacks:
+            s[0] = s[0] + sigma  # each rope's approximation relaxed by its slack
+            constraints.append(sigma >= 0)
+            objective = objective + penalty * cp.sum(sigma)
+        constraints += [
+            cp.SOC(t, forces, axis=1),  # |F_i| <= t_i, epigraph of (14)
+            cp.SOC(s[0], cp.vstack([s[1], s[2]]), axis=0),  # inner approximation of (12)
+        ]
+        # plus the problem's tie-break w/2 sum |F_i|^2
+        objective = objective + 0.5 * p.tie_break * cp.sum_squares(x)
+        return Formulation(forces, objective, constraints,
+                           {"gains": gains, "offsets": offsets, "penalty": penalty,
+                            "parts": [t, sigma, x] if slacks else [t, x]})
+
+    def update(self, problem: AllocationProblem, formulation: Formulation,
+               data: Any = None) -> None:
+        own = formulation.parameters
+        for j, g in enumerate(own["gains"]):
+            g.value = data.rows.gains[:, j, :]
+        own["offsets"].value = data.rows.offsets.T
+        if own["penalty"] is not None:
+            own["penalty"].value = data.penalty
+
+    def _backend_solve(self, problem: AllocationProblem, data: SampleData) -> BackendAnswer:
+        slacks = data.penalty is not None
+        first = self._attempt(problem, data, slacks, None)
+        if first.status not in RETRY_ON:
+            return first
+        again = self._attempt(problem, data, slacks, RETRY_SETTINGS)
+        return BackendAnswer(again.forces, again.status, first.iterations + again.iterations,
+                             again.cost, retried_after=first.status, slacks=again.slacks,
+                             prices=again.prices)
+
+    def _attempt(self, problem: AllocationProblem, data: SampleData, slacks: bool,
+                 extra: Any) -> BackendAnswer:
+        got: ProgramAnswer = self.solve_program(problem, slacks, data, extra)
+        if got.error is not None:
+            return BackendAnswer(None, f"NumericalError ({got.error})", 0, float("nan"))
+        status = _native(got.status)
+        parts = got.program.formulation.parameters["parts"]
+        if any(v.value is None for v in parts):
+            return BackendAnswer(None, status, got.iterations, float("nan"))
+        x = np.concatenate([np.asarray(v.value, dtype=float) for v in parts])
+        dual = got.program.problem.constraints[0].dual_value
+        return answer(x, x.shape[0] - 3 * data.n, data, status, got.iterations,
+                      got.value / got.scale, prices=None if dual is None else dual)
+
 
 _CVXPY_TO_TEXT = {
     cp.OPTIMAL: "Solved",
@@ -33,145 +132,6 @@ _CVXPY_TO_TEXT = {
 """cvxpy's status -> Clarabel's text, used only if Clarabel's own status is not reachable."""
 
 
-class _Program:
-    """The parametrised Problem for ``n`` ropes, with cone slacks or without."""
-
-    def __init__(self, n: int, slacks: bool = False):
-        self.n = n
-        self.slacks = slacks
-        self.x = cp.Variable(3 * n, name="forces")
-        self.t = cp.Variable(n, name="magnitudes")
-        self.sigma = cp.Variable(n, name="slacks") if slacks else None
-        self.penalty = cp.Parameter(nonneg=True, name="penalty") if slacks else None
-        self.equality = cp.Parameter((6, 3 * n), name="equality_matrix")
-        self.wrench = cp.Parameter(6, name="wrench")
-        self.columns = cp.Parameter(n, name="columns")
-        self.upward_value = cp.Parameter(n, name="upward_value")
-        self.bound_gain = cp.Parameter(n, name="bound_gain")
-        self.bound_value = cp.Parameter(n, name="bound_value")
-        self.gains = [cp.Parameter((n, 3), name=f"cone_gain_{j}") for j in range(3)]
-        self.offsets = cp.Parameter((3, n), name="cone_offset")
-        self.quadratic = cp.Parameter(nonneg=True, name="tie_break")
-        forces = cp.reshape(self.x, (n, 3), order="C")
-        s = [cp.sum(cp.multiply(g, forces), axis=1) + self.offsets[j]
-             for j, g in enumerate(self.gains)]
-        constraints = [
-            self.equality @ self.x == self.wrench,  # (10)
-            cp.multiply(self.columns, forces[:, 2]) >= -self.upward_value,  # (13)
-            cp.multiply(self.bound_gain, self.t) <= self.bound_value,
-        ]
-        objective = cp.sum(self.t)  # (14)
-        if slacks:
-            s[0] = s[0] + self.sigma  # each rope's approximation relaxed by its slack
-            constraints.append(self.sigma >= 0)
-            objective = objective + self.penalty * cp.sum(self.sigma)
-        constraints += [
-            cp.SOC(self.t, forces, axis=1),  # |F_i| <= t_i, epigraph of (14)
-            cp.SOC(s[0], cp.vstack([s[1], s[2]]), axis=0),  # inner approximation of (12)
-        ]
-        # plus the problem's tie-break w/2 sum |F_i|^2
-        objective = objective + 0.5 * self.quadratic * cp.sum_squares(self.x)
-        self.problem = cp.Problem(cp.Minimize(objective), constraints)
-        if not self.problem.is_dpp():
-            raise RuntimeError("the socp cvxpy program is not DPP")
-
-    def set(self, data: SampleData) -> None:
-        n = self.n
-        col = data.columns
-        x, y, z = (data.arms * col[:, None]).T
-        mat = np.zeros((6, 3 * n))
-        mat[0, 0::3] = col
-        mat[1, 1::3] = col
-        mat[2, 2::3] = col
-        # rows of arm x F (tau_x, tau_y, tau_z) against (F_x, F_y, F_z)
-        mat[3, 1::3], mat[3, 2::3] = -z, y
-        mat[4, 0::3], mat[4, 2::3] = z, -x
-        mat[5, 0::3], mat[5, 1::3] = -y, x
-        self.equality.value = mat
-        self.wrench.value = data.wrench
-        self.columns.value = col
-        self.upward_value.value = data.upward_value
-        self.bound_gain.value = data.bound_gain
-        self.bound_value.value = data.bound_value
-        for j, g in enumerate(self.gains):
-            g.value = data.rows.gains[:, j, :]
-        self.offsets.value = data.rows.offsets.T
-        self.quadratic.value = data.quadratic
-        if self.penalty is not None:
-            self.penalty.value = data.penalty
-
-
-class CvxpyBackend:
-    """cvxpy + Clarabel, the Problems (without slacks and with them) kept between samples of
-    the same size."""
-
-    name = "cvxpy"
-
-    def __init__(self, tolerance: float, max_iterations: int):
-        self.tolerance = tolerance
-        self.max_iterations = max_iterations
-        self.builds = 0
-        self._programs: dict[bool, _Program] = {}
-        self._program: _Program | None = None
-        self._options = solver_settings(tolerance, max_iterations)
-        del self._options["verbose"]  # cvxpy sets it from its own argument
-
-    @property
-    def problem(self) -> cp.Problem | None:
-        """The parametrised cvxpy Problem used last, or ``None``."""
-        return None if self._program is None else self._program.problem
-
-    def reset(self) -> None:
-        self._programs = {}
-        self._program = None
-
-    def solve(self, data: SampleData) -> BackendAnswer:
-        n = data.n
-        slacks = data.penalty is not None
-        if any(prog.n != n for prog in self._programs.values()):
-            self._programs = {}
-        if slacks not in self._programs:
-            self._programs[slacks] = _Program(n, slacks)
-            self.builds += 1
-        self._program = self._programs[slacks]
-        prog = self._program
-        prog.set(data)
-        answer = self._attempt(data, self._options)
-        if answer.status not in RETRY_ON:
-            return answer
-        again = self._attempt(data, {**self._options, **RETRY_SETTINGS})
-        return BackendAnswer(again.forces, again.status, answer.iterations + again.iterations,
-                             again.cost, retried_after=answer.status)
-
-    def _attempt(self, data: SampleData, options: dict[str, object]) -> BackendAnswer:
-        prog = self._program
-        assert prog is not None
-        try:
-            with warnings.catch_warnings():
-                # cvxpy warns on inaccurate answers; Clarabel's own status is read below
-                warnings.simplefilter("ignore", UserWarning)
-                prog.problem.solve(solver=cp.CLARABEL, warm_start=True, **options)
-        except cp.error.SolverError as exc:
-            return BackendAnswer(None, f"NumericalError ({exc})", 0, float("nan"))
-        status = _clarabel_status(prog.problem)
-        iterations = int(prog.problem.solver_stats.num_iters or 0)
-        value = prog.problem.value
-        value = float(value) if value is not None and np.isfinite(value) else float("nan")
-        parts = [prog.t, prog.sigma, prog.x] if prog.slacks else [prog.t, prog.x]
-        if any(v.value is None for v in parts):
-            return BackendAnswer(None, status, iterations, float("nan"))
-        x = np.concatenate([np.asarray(v.value, dtype=float) for v in parts])
-        dual = prog.problem.constraints[0].dual_value
-        return answer(x, x.shape[0] - 3 * data.n, data, status, iterations, value,
-                      prices=None if dual is None else dual)
-
-
-def _clarabel_status(problem: cp.Problem) -> str:
-    """Clarabel's own status text, read from the solver cvxpy keeps (private, so guarded)."""
-    solver = getattr(problem, "_solver_cache", {}).get(cp.CLARABEL)
-    if solver is not None:
-        try:
-            return str(solver.get_info().status)
-        except (AttributeError, RuntimeError):
-            pass
-    return _CVXPY_TO_TEXT.get(problem.status, "NumericalError")
+def _native(status: str) -> str:
+    """Clarabel's status text (``solver_status`` gives cvxpy's when it cannot read it)."""
+    return _CVXPY_TO_TEXT.get(status, status)

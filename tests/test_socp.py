@@ -203,7 +203,7 @@ def test_cvxpy_backend_compiles_one_dpp_problem_per_size():
     for k in range(3):
         assert alloc.solve(paper_problem(eta=(0.05 * k, 0, 0))).found
     assert alloc.backend.builds == 1
-    assert alloc.backend.problem.is_dpp()
+    assert alloc.last_problem.is_dpp()
 
 
 # -- infeasible and failing -------------------------------------------------------------
