@@ -87,7 +87,12 @@ def write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
 
 def write_json(path: str | os.PathLike[str], data: Any) -> Path:
     """JSON with sorted keys and NaN written as null (strict JSON readers reject NaN)."""
-    return write_text(path, json.dumps(_jsonable(data), indent=2, sort_keys=True) + "\n")
+    return write_text(path, json_text(data))
+
+
+def json_text(data: Any) -> str:
+    """The text ``write_json`` writes: sorted keys, NaN and infinities as null."""
+    return json.dumps(_jsonable(data), indent=2, sort_keys=True) + "\n"
 
 
 def write_csv(path: str | os.PathLike[str], frame: Any, **kwargs: Any) -> Path:

@@ -26,5 +26,5 @@ def save_cut_runs(folder: Path) -> list[Path]:
     out = []
     for k, spec in enumerate(ALLOCATORS):
         result = simulate(scenario, spec)
-        out.append(result.to_csv(folder / f"{k}-{spec.split(':')[0]}"))
+        out.append(Path(result.save(folder / f"{k}-{spec.split(':')[0]}")))
     return out

@@ -88,7 +88,7 @@ def test_rendering_reads_the_saved_files_and_never_simulates(cut_runs, tmp_path,
     monkeypatch.setattr(closed_loop.ClosedLoop, "build", refuse)
     folder = tmp_path / "copy"
     shutil.copytree(cut_runs[1], folder)
-    (folder / "adaptive_weights.csv").unlink()
+    (folder / "adaptive_weights.parquet").unlink()
     assert animate(folder, tmp_path / "d.gif", fps=5, size=(320, 280)).stat().st_size > 0
 
 

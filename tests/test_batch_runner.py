@@ -98,10 +98,10 @@ def test_an_edited_metric_or_a_non_numeric_one_is_recomputed_not_believed(swept,
 def test_a_marker_whose_run_files_are_empty_is_recomputed(swept, tmp_path):
     out = fresh_copy(swept, tmp_path)
     rid = load_summary(out).run_id[3]
-    (out / "runs" / rid / "timeseries.csv").write_text("")
+    (out / "runs" / rid / "timeseries.parquet").write_text("")
     again = resume(out)
     assert (again.computed, again.skipped) == (1, 3)
-    assert (out / "runs" / rid / "timeseries.csv").stat().st_size > 0
+    assert (out / "runs" / rid / "timeseries.parquet").stat().st_size > 0
 
 
 def test_a_folder_another_batch_holds_is_refused_naming_it(swept, tmp_path, capsys):
@@ -129,7 +129,7 @@ def test_the_failure_study_force_recomputes_and_an_interrupt_writes_a_full_manif
 
     real = study.execute_failure_run
 
-    def interrupted(task, runs_dir, settings):
+    def interrupted(task, runs_dir, *args):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(study, "execute_failure_run", interrupted)

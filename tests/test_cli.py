@@ -58,7 +58,7 @@ def test_compare_writes_the_documented_table_runs_figures_and_manifest(compared)
     assert np.isfinite(numeric.to_numpy(dtype=float)).all()
     for k, label in enumerate(table.allocator):
         run = out / "runs" / run_folder_name(k, label)
-        for name in ("timeseries.csv", "adaptive_weights.csv", "summary.json",
+        for name in ("timeseries.parquet", "adaptive_weights.parquet", "summary.json",
                      "scenario.toml"):
             assert (run / name).is_file()
         assert (out / "figures" / run_folder_name(k, label) / "rope_forces.png").is_file()
@@ -84,9 +84,10 @@ def test_compare_prints_the_console_table(compared):
 
 def test_run_writes_the_run_folder_figures_manifest_and_prints_the_summary(ran):
     out, text = ran
-    for name in ("timeseries.csv", "adaptive_weights.csv", "summary.json", "scenario.toml",
-                 "manifest.json", "figures/rope_forces.png", "figures/maneuver_3d.png",
-                 "figures/tracking_error.png", "figures/adaptive_weights.png"):
+    for name in ("timeseries.parquet", "adaptive_weights.parquet", "summary.json",
+                 "scenario.toml", "manifest.json", "figures/rope_forces.png",
+                 "figures/maneuver_3d.png", "figures/tracking_error.png",
+                 "figures/adaptive_weights.png"):
         assert (out / name).is_file(), name
     summary = json.loads((out / "summary.json").read_text())
     assert summary["samples"] == 30 and summary["allocator"] == "pinv"
@@ -150,14 +151,14 @@ def test_bad_input_exits_2_naming_what_was_wrong(argv, needle, tmp_path, capsys)
 
 def test_figures_redraws_a_run_folder_without_simulating(ran):
     out, _ = ran
-    stamp = (out / "timeseries.csv").stat().st_mtime_ns
+    stamp = (out / "timeseries.parquet").stat().st_mtime_ns
     for png in (out / "figures").glob("*.png"):
         png.unlink()
     code, text = run_cli(["figures", str(out)])
     assert code == 0 and "run folder" in text
     assert {p.name for p in (out / "figures").glob("*.png")} == {
         "rope_forces.png", "maneuver_3d.png", "tracking_error.png", "adaptive_weights.png"}
-    assert (out / "timeseries.csv").stat().st_mtime_ns == stamp
+    assert (out / "timeseries.parquet").stat().st_mtime_ns == stamp
 
 
 def test_figures_redraws_a_compare_folder(compared):

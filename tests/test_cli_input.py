@@ -42,9 +42,9 @@ def test_a_non_utf8_input_file_exits_2_with_one_line_naming_it(command, tmp_path
 def test_figures_on_a_run_with_an_empty_timeseries_exits_2_naming_the_file(tmp_path, capsys):
     out = tmp_path / "run"
     assert run_cli(["run", *SHORT, "--allocator", "pinv", "--out", str(out)], capsys)[0] == 0
-    (out / "timeseries.csv").write_text("")
+    (out / "timeseries.parquet").write_text("")
     code, err = run_cli(["figures", str(out)], capsys)
-    assert code == 2 and err.count("\n") == 1 and "timeseries.csv" in err
+    assert code == 2 and err.count("\n") == 1 and "timeseries.parquet" in err
 
 
 @pytest.mark.parametrize("name", ["../../escape", "", "a/b", ".hidden", "..", "x\\y"])

@@ -47,7 +47,7 @@ def test_compare_works_for_a_load_with_six_ropes(tmp_path):
 def test_maneuver_figure_refuses_tie_points_that_do_not_match_the_quads(tmp_path):
     out = tmp_path / "run"
     assert run_cli(["run", *SHORT, *LAYOUTS[3], "--allocator", "pinv", "--out", str(out)]) == 0
-    ts = pd.read_csv(out / "timeseries.csv")
+    ts = pd.read_parquet(out / "timeseries.parquet")
     paper_points = [[2, 1, 0.2], [2, -1, 0.2], [-2, -1, 0.2], [-2, 1, 0.2]]
     with pytest.raises(ScenarioError, match="tie_points"):
         maneuver_3d(ts, tie_points=paper_points)

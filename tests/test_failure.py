@@ -298,7 +298,7 @@ simulation.duration = 0.4
     assert len(list((out / "figures" / "transients").glob("*.png"))) == 2
     assert len(list((out / "figures" / "forces").glob("*.png"))) == 2
     for rid in table.run_id:
-        assert (out / "runs" / rid / "timeseries.csv").is_file()
+        assert (out / "runs" / rid / "timeseries.parquet").is_file()
         saved = json.loads((out / "runs" / rid / METRICS_FILE).read_text())
         assert saved["settings"] == {"factor": 2.0, "floor": None, "hold": 1.0}
     again = run_failure_study(spec, out, progress=False, figures=False)
@@ -363,7 +363,7 @@ def test_paper_cut_without_delay_ideal_ropes_is_invisible_to_the_load(paper_cut)
     saturates and flips (tilt past pi/2)."""
     table, out, intact = paper_cut
     row = table.loc[(0.0, "ideal")]
-    ts = pd.read_csv(out / "runs" / row.run_id / "timeseries.csv")
+    ts = pd.read_parquet(out / "runs" / row.run_id / "timeseries.parquet")
     post = ts.t >= 30.0 - 1e-9
     assert np.abs(ts.load_pos_err - intact.load_pos_err)[post].max() < 1e-3
     assert row.recovered and row.recovery_time == 0.0

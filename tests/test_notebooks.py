@@ -104,7 +104,8 @@ def _assert_files(folder: Path, names: list[str]) -> None:
 def test_paper_reproduction_runs_and_writes(tmp_path, kernel):
     out = tmp_path / "01"
     nb = _execute("01_paper_reproduction", tmp_path, kernel, duration=2.5, out=str(out))
-    run_files = ["timeseries.csv", "summary.json", "scenario.toml", "adaptive_weights.csv",
+    run_files = ["timeseries.parquet", "summary.json", "scenario.toml",
+                 "adaptive_weights.parquet",
                  "rope_forces.png", "maneuver_3d.png", "tracking_error.png"]
     _assert_files(out, ["scenario.toml", "summary.csv"])
     _assert_files(out / "ideal", [*run_files, "adaptive_weights.png"])
@@ -131,7 +132,7 @@ def test_compare_allocators_runs_and_writes(tmp_path, kernel):
     table = pd.read_csv(out / "comparison.csv")
     assert list(table.allocator) == ["sqp", "qp:backend=daqp,faces=8"]
     assert table.completed.all()
-    assert len(list((out / "runs").glob("*/timeseries.csv"))) == 2
+    assert len(list((out / "runs").glob("*/timeseries.parquet"))) == 2
     same = pd.read_csv(out / "same_problems.csv")
     assert len(same) == 13  # samples 0, 10, ..., 120 of the 125
     assert _images(nb) == 5
@@ -146,7 +147,8 @@ def test_parametric_study_runs_and_writes(tmp_path, kernel):
                   out=str(out))
     metrics = ["load_pos_max", "rope_force_min", "load_att_max", "quad_separation_min"]
     _assert_files(out, ["sweep.toml", "manifest.json", "summary.csv", "completion.png",
-                        "load_pos_max_table.csv", *(f"{m}.png" for m in metrics)])
+                        "load_pos_max_table.csv", "load_error_vs_time.png",
+                        *(f"{m}.png" for m in metrics)])
     summary = pd.read_csv(out / "summary.csv")
     assert len(summary) == 4  # 2 gust amplitudes x 1 stiffness x 2 allocators
     assert set(summary["rope.stiffness"]) == {100.0}
@@ -154,4 +156,8 @@ def test_parametric_study_runs_and_writes(tmp_path, kernel):
     assert set(summary.status) <= {"ok", "diverged"}  # a diverged run is a result, an error not
     assert len(list((out / "runs").glob("*/done.json"))) == 4
     assert list((out / "figures").glob("*.png")), "run_sweep wrote no figures"
-    assert _images(nb) == 1 + len(metrics)
+    assert _images(nb) == 2 + len(metrics)  # completion, the metrics, the study query
+    queried = [o for cell in nb.cells if cell.get("id") == "nb03-17"
+               for o in cell.get("outputs", []) if o.get("name") == "stdout"]
+    assert queried and "".join(queried[0]["text"]).startswith(
+        f"{int((summary.status == 'ok').sum())} runs")

@@ -164,7 +164,7 @@ allocation.max_force = [1000.0, 0.5]
     diverged = summary[summary.status == "diverged"].iloc[0]
     assert "divergence_limit" in diverged.error
     assert 0 < diverged.samples < 15 and np.isfinite(diverged.load_pos_rms)
-    assert (out / "runs" / diverged.run_id / "timeseries.csv").is_file()
+    assert (out / "runs" / diverged.run_id / "timeseries.parquet").is_file()
     ok = summary[summary.status == "ok"].iloc[0]
     assert ok.samples == 15 and ok.error == ""
     assert "error in" in capsys.readouterr().out
@@ -202,11 +202,11 @@ def test_ctrl_c_keeps_finished_runs_writes_the_summary_and_exits_130(tmp_path, m
     real = sweep.execute_run
     calls = []
 
-    def interrupted_on_the_third(task, runs_dir):
+    def interrupted_on_the_third(task, runs_dir, *args):
         calls.append(task.run_id)
         if len(calls) == 3:
             raise KeyboardInterrupt
-        return real(task, runs_dir)
+        return real(task, runs_dir, *args)
 
     monkeypatch.setattr(sweep, "execute_run", interrupted_on_the_third)
     spec = tmp_path / "spec.toml"

@@ -52,7 +52,8 @@ class Batch:
     tasks : sequence of RunTask
         Every run, in the table's order.
     work : callable
-        ``work(task, runs_dir, *args) -> row``, run by the executor (picklable).
+        ``work(task, runs_dir, *args) -> row``, run by the executor (picklable);
+        ``runs_dir`` is the store's ``Location`` (a local folder or any fsspec URL).
     table : callable
         ``table(rows) -> DataFrame``: the study's table of finished rows, in order.
     table_file : str
@@ -135,7 +136,7 @@ def run_batch(batch: Batch, store: FolderStore, executor: Any, *, force: bool = 
                 for task in todo:
                     store.clear_marker(task)
                 writer.write(rows)
-                done = (executor.map_unordered(batch.work, todo, str(store.runs_dir),
+                done = (executor.map_unordered(batch.work, todo, store.runs_dir,
                                                *batch.args) if todo else ())
                 for task, row, exc in done:
                     if exc is not None or not isinstance(row, dict):

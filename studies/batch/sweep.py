@@ -14,8 +14,10 @@ run's scenario validated before anything runs. The output folder:
   ``status`` (``ok`` / ``diverged`` / ``error``), ``error`` (the message) and every summary
   metric (``sweep_spec.metric_names()``; ``TIMING_METRICS`` measure the machine). Refreshed
   as runs complete (at most every ``REFRESH`` seconds) and at the end;
-- ``runs/<run_id>/``: the run's files, the completion marker ``done.json`` last
-  (``studies.batch.worker``);
+- ``runs/<run_id>/``: the run's files (``timeseries.parquet``, ``adaptive_weights.parquet``,
+  or their CSV with ``timeseries="csv"``), the completion marker ``done.json`` last
+  (``studies.batch.worker``); ``studies.dataset.read_study`` reads every run's time series
+  as one table, with the run's parameters as columns;
 - ``figures/``: each metric of the spec against each swept parameter, per allocator.
 
 The loop is ``studies.batch.runner.run_batch``, shared with the failure study. Resuming:
@@ -30,18 +32,21 @@ not started is cancelled, ``summary.csv`` is written with what finished, and
 
 Where runs execute (``studies.batch.executors``): ``jobs=1`` in this process; ``jobs=N`` in N local
 processes; ``dask="local"`` on a LocalCluster of ``jobs`` single-threaded workers; ``dask=
-"tcp://host:8786"`` (or a ``distributed.Client``) on a running cluster, whose workers must
-share the output folder. The same worker function (``worker.execute_run``) runs in every
-case and writes its run's files itself. A second batch on a folder that one is using is
-refused (``store.FolderStore.lock``). More than ``spec.MAX_RUNS`` runs are refused unless
-``max_runs`` allows them.
+"tcp://host:8786"`` (or a ``distributed.Client``) on a running cluster. The same worker
+function (``worker.execute_run``) runs in every case and writes its run's files itself.
+``out`` is a local folder or any fsspec URL (``s3://bucket/study``, ``memory://study``;
+``storage_options`` go to fsspec): the workers then write to the store directly, so a
+cluster needs no shared disk, and resuming reads the markers back from the store. A second
+batch on a folder that one is using is refused (``store.FolderStore.lock``). More than
+``spec.MAX_RUNS`` runs are refused unless ``max_runs`` allows them.
 """
 
 from __future__ import annotations
 
+import io
 import math
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,6 +54,8 @@ from typing import Any
 import pandas as pd
 
 from ..errors import ScenarioError
+from ..location import Location
+from ..loop.run_files import check_format
 from .executors import make_executor
 from .manifest import read_manifest
 from .runner import REFRESH, Batch, announce, check_size, run_batch
@@ -69,7 +76,7 @@ class SweepResult:
     (computed now with status ``error`` or ``diverged``)."""
 
     summary: pd.DataFrame
-    out: Path
+    out: Path | Location
     computed: int
     skipped: int
     failed: int
@@ -92,7 +99,7 @@ def summary_frame(rows: Iterable[dict[str, Any]], parameters: Iterable[str]) -> 
 
 def load_summary(folder: str | os.PathLike[str]) -> pd.DataFrame:
     """``summary.csv`` of a sweep folder (error messages as strings, empty when ok)."""
-    frame = pd.read_csv(Path(folder) / SUMMARY)
+    frame = pd.read_csv(io.BytesIO((Location.of(folder) / SUMMARY).read_bytes()))
     if "error" in frame:
         frame["error"] = _messages(frame["error"])
     return frame
@@ -103,22 +110,29 @@ def _messages(column: pd.Series) -> list[str]:
     return ["" if isinstance(v, float) and math.isnan(v) else str(v) for v in column]
 
 
-def run_sweep(spec: SweepSpec | str | os.PathLike[str], out: str | os.PathLike[str], *,
-              dask: Any = None, jobs: int = 1, force: bool = False, progress: bool = True,
-              figures: bool = True, max_runs: int | None = None) -> SweepResult:
+def run_sweep(spec: SweepSpec | str | os.PathLike[str],
+              out: str | os.PathLike[str] | Location, *, dask: Any = None, jobs: int = 1,
+              force: bool = False, progress: bool = True, figures: bool = True,
+              max_runs: int | None = None, timeseries: str = "parquet",
+              storage_options: Mapping[str, Any] | None = None) -> SweepResult:
     """Run (or resume) the sweep ``spec`` into ``out``; see the module docstring.
 
     ``spec``: a ``SweepSpec`` or a spec file; ``dask``: ``None``, ``"local"``, a scheduler
     address or a ``distributed.Client``; ``jobs``: worker processes (``dask=None`` or
     ``"local"``; 1 = serial in-process); ``force``: recompute complete runs; ``progress``: a
     tqdm bar on stderr (shown after one second); ``figures``: draw ``figures/`` at the end;
-    ``max_runs``: the most runs it may make (default ``runner.MAX_RUNS``).
+    ``max_runs``: the most runs it may make (default ``runner.MAX_RUNS``); ``timeseries``:
+    the runs' table format (``"parquet"`` or ``"csv"``); ``out``: a folder or fsspec URL,
+    ``storage_options`` its filesystem's options. ``SweepResult.out`` is a ``Path`` for a
+    local folder, else the ``Location``.
 
     Raises
     ------
     ScenarioError
-        for a bad spec, more runs than ``max_runs``, or a folder another batch holds.
+        for a bad spec, more runs than ``max_runs``, a bad ``timeseries`` or ``out``, or a
+        folder another batch holds.
     """
+    check_format(timeseries)
     if not isinstance(spec, SweepSpec):
         spec = SweepSpec.from_toml(Path(spec), max_runs=max_runs)
     executor = make_executor(dask, jobs)  # validates jobs / dask before anything runs
@@ -129,25 +143,25 @@ def run_sweep(spec: SweepSpec | str | os.PathLike[str], out: str | os.PathLike[s
                                               spec.base.simulation.duration)
     announce(spec.name, count, duration, progress and count > 100)
     tasks = spec.runs()
-    out = Path(out)
+    store = FolderStore(out, metric_names(), storage_options)
     parameters = list(spec.parameters)
     batch = Batch(
-        kind="sweep", name=spec.name, tasks=tasks, work=execute_run,
+        kind="sweep", name=spec.name, tasks=tasks, work=execute_run, args=(timeseries,),
         table=lambda rows: summary_frame(rows, parameters), table_file=SUMMARY,
         error_row=failure_row, failed=lambda row: row.get("status") != "ok",
         manifest={"spec": spec.to_dict(), "parameters": parameters,
-                  "metrics": list(spec.metrics),
+                  "metrics": list(spec.metrics), "timeseries": timeseries,
                   "runs": [{"run_id": t.run_id, "allocator": t.allocator,
                             "allocator_label": t.allocator_label, "seed": t.seed,
                             "params": dict(t.params)} for t in tasks]})
-    result = run_batch(batch, FolderStore(out, metric_names()), executor, force=force,
-                       progress=progress)
+    result = run_batch(batch, store, executor, force=force, progress=progress)
     summary = result.table
     if figures and len(summary):
         from ..plots.sweep import write_sweep_figures
 
-        write_sweep_figures(out / "figures", summary, parameters, spec.metrics)
-    return SweepResult(summary, out, result.computed, result.skipped, result.failed)
+        with store.figures() as folder:
+            write_sweep_figures(folder, summary, parameters, spec.metrics)
+    return SweepResult(summary, store.out, result.computed, result.skipped, result.failed)
 
 
 def sweep_folder_figures(folder: str | os.PathLike[str]) -> list[Path]:

@@ -2,8 +2,11 @@
 
 ``execute_run(task, runs_dir)`` simulates ``task`` and writes ``runs_dir/<run_id>/`` itself,
 so a parent that dies loses nothing finished: the ``SimulationResult`` files (see
-``SimulationResult.to_csv``; for a divergence, the partial result), ``traceback.txt`` when
-the run raised, and LAST the completion marker ``done.json`` holding the run's summary row.
+``SimulationResult.save``: Parquet tables, or CSV with ``timeseries="csv"``; for a
+divergence, the partial result), ``traceback.txt`` when the run raised, and LAST the
+completion marker ``done.json`` holding the run's summary row. ``runs_dir`` is a local
+folder or any fsspec location (``studies.location.Location``): a Dask worker writes its run
+straight into the study's object store, and the marker's PUT is the run's completion.
 It returns that row as read back from the marker (so a row is the same whether it was just
 computed or read on resume). Row: ``RunTask.row()``, ``status`` (``"ok"``, ``"diverged"``,
 ``"error"``), ``error`` (the message, ``""`` when ok), then every summary metric
@@ -17,14 +20,15 @@ import math
 import os
 import traceback
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import tomli_w
 
 from ..errors import DivergenceError
-from ..files import write_json, write_text
+from ..files import json_text
+from ..location import Location
 from ..loop.closed_loop import simulate
+from ..loop.run_files import TIMESERIES, check_format, table_file
 from ..scenario.model import Scenario
 from .spec import RunTask, metric_names
 
@@ -33,9 +37,13 @@ TRACEBACK = "traceback.txt"
 STATUSES = ("ok", "diverged", "error")
 
 
-def execute_run(task: RunTask, runs_dir: str | os.PathLike[str]) -> dict[str, Any]:
-    """Run ``task``, write its folder (marker last) and return its summary row."""
-    folder = Path(runs_dir) / task.run_id
+def execute_run(task: RunTask, runs_dir: str | os.PathLike[str] | Location,
+                timeseries: str = "parquet") -> dict[str, Any]:
+    """Run ``task``, write its folder (marker last) and return its summary row.
+
+    ``timeseries``: the format of the run's tables (``"parquet"`` or ``"csv"``)."""
+    check_format(timeseries)
+    folder = Location.of(runs_dir) / task.run_id
     clear_run(folder)
     result = None
     try:
@@ -46,33 +54,34 @@ def execute_run(task: RunTask, runs_dir: str | os.PathLike[str]) -> dict[str, An
         result, status, message = exc.partial, "diverged", str(exc)
     except Exception as exc:  # noqa: BLE001 - a run that raises is recorded, not fatal
         status, message = "error", f"{type(exc).__name__}: {exc}"
-        write_text(folder / TRACEBACK, traceback.format_exc())
+        (folder / TRACEBACK).write_text(traceback.format_exc())
     if result is not None:
-        result.to_csv(folder)
+        result.save(folder, timeseries)
     else:
-        write_text(folder / "scenario.toml", tomli_w.dumps(task.scenario))
+        (folder / "scenario.toml").write_text(tomli_w.dumps(task.scenario))
     summary = result.summary if result is not None else {}
     row = {**task.row(), "status": status, "error": message,
            **{name: summary.get(name, math.nan) for name in metric_names()}}
-    write_json(folder / MARKER, row)
+    (folder / MARKER).write_text(json_text(row))
     return read_marker(folder) or row
 
 
-def clear_run(folder: Path) -> None:
+def clear_run(folder: str | os.PathLike[str] | Location) -> None:
     """Remove the marker first, then every other file a previous attempt left."""
-    (folder / MARKER).unlink(missing_ok=True)
-    if folder.is_dir():
-        for path in folder.iterdir():
-            if path.is_file():
-                path.unlink(missing_ok=True)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = Location.of(folder)
+    (folder / MARKER).remove()
+    folder.invalidate()
+    for path in folder.files():
+        path.remove()
+    if folder.is_local:
+        folder.mkdir()
 
 
-def read_marker(folder: str | os.PathLike[str]) -> dict[str, Any] | None:
+def read_marker(folder: str | os.PathLike[str] | Location) -> dict[str, Any] | None:
     """The row in ``folder``'s completion marker, or ``None`` when the run is not complete
     (no marker, or one that cannot be read)."""
     try:
-        row = json.loads((Path(folder) / MARKER).read_text(encoding="utf-8"))
+        row = json.loads((Location.of(folder) / MARKER).read_text())
     except (OSError, ValueError):
         return None
     if not isinstance(row, dict) or row.get("status") not in STATUSES:
@@ -80,16 +89,17 @@ def read_marker(folder: str | os.PathLike[str]) -> dict[str, Any] | None:
     return {k: (math.nan if v is None else v) for k, v in row.items()}
 
 
-def verified_marker(task: RunTask, folder: str | os.PathLike[str],
+def verified_marker(task: RunTask, folder: str | os.PathLike[str] | Location,
                     metrics: Sequence[str] | None = None) -> dict[str, Any] | None:
     """The row of ``folder``'s marker when it is ``task``'s finished run, else ``None`` (the
     run is computed again). It must name ``task.run_id``, carry ``task``'s parameters
     (allocator, seed, swept values) exactly, hold a number or null for every metric (of
     ``metrics``, default ``metric_names()``), and its run files must be there: for ``ok``
-    and ``diverged`` a non-empty ``timeseries.csv`` and a ``summary.json`` whose metrics
-    are the marker's; for ``error`` the ``traceback.txt`` (or, when the run never built a
-    scenario, ``scenario.toml``)."""
-    folder = Path(folder)
+    and ``diverged`` a non-empty time series (``timeseries.parquet``, or ``timeseries.csv``
+    of a folder written before) and a ``summary.json`` whose metrics are the marker's; for
+    ``error`` the ``traceback.txt`` (or, when the run never built a scenario,
+    ``scenario.toml``)."""
+    folder = Location.of(folder)
     row = read_marker(folder)
     if row is None or row.get("run_id") != task.run_id:
         return None
@@ -104,10 +114,12 @@ def verified_marker(task: RunTask, folder: str | os.PathLike[str],
     if row["status"] == "error":
         ok = any(_non_empty(folder / name) for name in (TRACEBACK, "scenario.toml"))
         return row if ok else None
-    if not _non_empty(folder / "timeseries.csv"):
+    folder.invalidate()  # an object store's cached listing may predate the run
+    series = table_file(folder, TIMESERIES)
+    if series is None or not _non_empty(series):
         return None
     try:
-        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+        summary = json.loads((folder / "summary.json").read_text())
     except (OSError, ValueError):
         return None
     if not isinstance(summary, dict):
@@ -144,11 +156,8 @@ def _same(a: Any, b: Any) -> bool:
         and not isinstance(a, bool) and not isinstance(b, bool) and a == b)
 
 
-def _non_empty(path: Path) -> bool:
-    try:
-        return path.stat().st_size > 0
-    except OSError:
-        return False
+def _non_empty(path: Location) -> bool:
+    return path.size() > 0
 
 
 def failure_row(task: RunTask, exc: BaseException) -> dict[str, Any]:
@@ -159,14 +168,15 @@ def failure_row(task: RunTask, exc: BaseException) -> dict[str, Any]:
             **{name: math.nan for name in metric_names()}}
 
 
-def split_finished(tasks: list[RunTask], runs_dir: Path, force: bool = False
+def split_finished(tasks: list[RunTask], runs_dir: str | os.PathLike[str] | Location,
+                   force: bool = False
                    ) -> tuple[dict[str, dict[str, Any]], list[RunTask]]:
     """``(rows of the runs already complete, by run id; the tasks still to run)``; with
     ``force`` nothing counts as complete."""
     rows: dict[str, dict[str, Any]] = {}
     todo: list[RunTask] = []
     for task in tasks:
-        row = None if force else read_marker(runs_dir / task.run_id)
+        row = None if force else read_marker(Location.of(runs_dir) / task.run_id)
         if row is None:
             todo.append(task)
         else:

@@ -23,7 +23,8 @@ def register(sub) -> None:
     ani = sub.add_parser(
         "animate", formatter_class=FORMATTER, epilog=EXIT_CODES,
         help="animate a saved run (GIF, or MP4 through ffmpeg)",
-        description="Animate a saved run folder (timeseries.csv, scenario.toml) without "
+        description="Animate a saved run folder (timeseries.parquet or .csv, scenario.toml) "
+        "without "
         "simulating: the load's box and tie points, the ropes coloured by tension (dashed "
         "when slack, two red stubs when cut), the quad-rotors with trails, the load's "
         "reference, the time, the gust pulses and the failure events. GIF needs nothing "
@@ -67,13 +68,15 @@ def animate_folders(pairs: Iterable[tuple[Path, Path]], quiet: bool = False) -> 
     animations already newer than their run's time series (a resumed study); returns the
     files written."""
     from ..errors import ScenarioError
+    from ..loop.run_files import TIMESERIES, table_file
     from ..plots.animation import animate
 
     written = []
     for run, out in pairs:
-        series = run / "timeseries.csv"
-        if not series.is_file():
+        series = table_file(run, TIMESERIES)
+        if series is None:
             continue
+        series = Path(series.path)
         if out.is_file() and out.stat().st_mtime >= series.stat().st_mtime:
             continue
         try:

@@ -12,6 +12,7 @@ from .options import (
     load_scenario,
     quiet_options,
     scenario_options,
+    timeseries_options,
     writable_folder,
 )
 
@@ -19,7 +20,8 @@ from .options import (
 def register(sub) -> None:
     """Add ``compare`` to ``sub`` (the ``add_subparsers()`` of the ``squadlift`` parser)."""
     cmp = sub.add_parser(
-        "compare", parents=[scenario_options(), quiet_options()], formatter_class=FORMATTER,
+        "compare", parents=[scenario_options(), quiet_options(), timeseries_options()],
+        formatter_class=FORMATTER,
         epilog=EXIT_CODES, help="every chosen allocator on one scenario, side by side",
         description="Run several allocators in the same closed loop on one scenario; print "
         "the comparison table; write comparison.csv (columns: "
@@ -50,7 +52,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         comparison = compare(scenario, specs, progress=bar)
     finally:
         bar.close()
-    comparison.write(out)
+    comparison.write(out, timeseries_format=args.timeseries)
     compare_figures(out, {label: (r.timeseries, r.weights, r.scenario)
                           for label, r in comparison.results.items()})
     if args.animate:

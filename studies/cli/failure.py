@@ -15,8 +15,10 @@ from .options import (
     FORMATTER,
     batch_options,
     jobs,
+    output_folder,
     parallel_options,
     quiet_options,
+    timeseries_options,
 )
 
 TABLE = (("allocator", "allocator"), ("ropes", "rope out"), ("kind", "kind"),
@@ -31,7 +33,8 @@ TABLE = (("allocator", "allocator"), ("ropes", "rope out"), ("kind", "kind"),
 def register(sub) -> None:
     """Add ``failure`` to ``sub`` (the ``add_subparsers()`` of the ``squadlift`` parser)."""
     fail = sub.add_parser(
-        "failure", parents=[quiet_options(), parallel_options(), batch_options()],
+        "failure", parents=[quiet_options(), parallel_options(), batch_options(),
+                            timeseries_options()],
         formatter_class=FORMATTER,
         epilog=EXIT_CODES,
         help="agents fail mid-maneuver: does the load recover? (resumable, parallel)",
@@ -43,8 +46,9 @@ def register(sub) -> None:
         "and figures/ (rope forces around the failure, load-error transients per "
         "allocator, outcomes). Running it again computes only what is missing.")
     fail.add_argument("spec", metavar="SPEC.toml", help="the failure-study spec")
-    fail.add_argument("--out", default=None, metavar="DIR",
-                      help="output folder (default: results/failure/<spec name>)")
+    fail.add_argument("--out", default=None, metavar="DIR|URL",
+                      help="output folder or fsspec URL, e.g. s3://bucket/study (default: "
+                           "results/failure/<spec name>)")
     fail.add_argument("--no-figures", action="store_true", help="write the tables only")
     animate_option(fail)
     fail.set_defaults(handler=cmd_failure)
@@ -55,9 +59,13 @@ def cmd_failure(args: argparse.Namespace) -> int:
     from .console import plain, table
 
     spec = FailureSpec.from_toml(Path(args.spec))
-    out = Path(args.out) if args.out else Path("results") / "failure" / spec.name
+    out = output_folder(args.out) if args.out else Path("results") / "failure" / spec.name
+    if args.animate and not isinstance(out, Path):
+        from ..errors import ScenarioError
+
+        raise ScenarioError("--animate", args.out, "needs a local --out folder")
     result = run_failure_study(spec, out, dask=args.dask, jobs=jobs(args), force=args.force,
-                               max_runs=args.max_runs,
+                               max_runs=args.max_runs, timeseries=args.timeseries,
                                progress=not args.quiet, figures=not args.no_figures)
     frame = result.table
     if args.animate:

@@ -41,7 +41,7 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
         paths = sweep_folder_figures(folder)
         kind = "sweep"
-    elif (folder / "timeseries.csv").is_file():
+    elif _has_timeseries(folder):
         from ..loop.result import SimulationResult
 
         result = SimulationResult.load(folder)
@@ -51,9 +51,15 @@ def cmd_figures(args: argparse.Namespace) -> int:
         kind = "run"
     else:
         raise ScenarioError("RESULT_DIR", str(folder), "is not a run, compare or sweep folder "
-                            "(no timeseries.csv, comparison.csv or summary.csv)")
+                            "(no timeseries.parquet or .csv, comparison.csv or summary.csv)")
     print(f"{kind} folder {folder}: wrote {len(paths)} figures in {folder / 'figures'}")
     return 0
+
+
+def _has_timeseries(folder: Path) -> bool:
+    from ..loop.run_files import has_timeseries
+
+    return has_timeseries(folder)
 
 
 def run_figures(folder: Path, timeseries, weights, scenario: dict[str, Any], title: str):
@@ -97,7 +103,7 @@ def _compare_folder_figures(folder: Path) -> list[Path]:
     runs = {}
     for k, label in enumerate(table.allocator.astype(str)):
         run = folder / "runs" / run_folder_name(k, label)
-        if (run / "timeseries.csv").is_file():
+        if _has_timeseries(run):
             result = SimulationResult.load(run)
             runs[label] = (result.timeseries, result.weights, result.scenario)
     if not runs:

@@ -54,7 +54,8 @@ def parallel_options() -> argparse.ArgumentParser:
     parent.add_argument("--dask", default=None, metavar="local|ADDRESS",
                         help="run on dask.distributed: `local` starts a LocalCluster of --jobs "
                              "single-threaded worker processes; an address (tcp://host:8786) "
-                             "connects to a running scheduler whose workers share DIR")
+                             "connects to a running scheduler (its workers must reach --out: "
+                             "the same disk, or an object store URL)")
     parent.add_argument("--jobs", type=int, default=None, metavar="N",
                         help=f"worker processes (default {DEFAULT_JOBS}; 1 = serially in this "
                              "process; ignored with a scheduler address)")
@@ -70,6 +71,23 @@ def batch_options() -> argparse.ArgumentParser:
                         help="allow up to N runs (default: refuse more than "
                              "studies.batch.runner.MAX_RUNS)")
     return parent
+
+
+def timeseries_options() -> argparse.ArgumentParser:
+    """``--timeseries parquet|csv``: the format of each run's time series and weights."""
+    parent = argparse.ArgumentParser(add_help=False)
+    parent.add_argument("--timeseries", choices=("parquet", "csv"), default="parquet",
+                        help="format of each run's timeseries and adaptive_weights tables "
+                             "(default: parquet; csv writes the same columns as CSV)")
+    return parent
+
+
+def output_folder(text: str, option: str = "--out"):
+    """``--out`` of a batch: a local ``Path``, or the text itself for an fsspec URL
+    (``s3://bucket/study``, ``memory://study``)."""
+    from ..location import is_url
+
+    return text if is_url(text) else Path(text)
 
 
 def jobs(args: argparse.Namespace) -> int:

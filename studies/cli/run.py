@@ -13,6 +13,7 @@ from .options import (
     load_scenario,
     quiet_options,
     scenario_options,
+    timeseries_options,
     writable_folder,
 )
 
@@ -20,10 +21,12 @@ from .options import (
 def register(sub) -> None:
     """Add ``run`` to ``sub`` (the ``add_subparsers()`` of the ``squadlift`` parser)."""
     run = sub.add_parser(
-        "run", parents=[scenario_options(), quiet_options()], formatter_class=FORMATTER,
+        "run", parents=[scenario_options(), quiet_options(), timeseries_options()],
+        formatter_class=FORMATTER,
         epilog=EXIT_CODES, help="simulate one scenario with one allocator",
         description="Simulate one scenario in closed loop with one allocator; write the run "
-        "folder (timeseries.csv, adaptive_weights.csv, summary.json, scenario.toml), "
+        "folder (timeseries.parquet, adaptive_weights.parquet, summary.json, scenario.toml; "
+        "--timeseries csv for the tables as CSV), "
         "figures/ and manifest.json, and print the summary metrics.")
     run.add_argument("--allocator", default="socp", metavar="SPEC",
                      help="allocator spec, e.g. qp:backend=daqp (default: socp; see "
@@ -58,7 +61,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         result = exc.partial
     finally:
         bar.close()
-    result.to_csv(out)
+    result.save(out, timeseries=args.timeseries)
     run_figures(out / "figures", result.timeseries, result.weights, result.scenario,
                 f"{scenario.name} / {result.allocator}")
     if args.animate:

@@ -11,15 +11,18 @@ from .options import (
     FORMATTER,
     batch_options,
     jobs,
+    output_folder,
     parallel_options,
     quiet_options,
+    timeseries_options,
 )
 
 
 def register(sub) -> None:
     """Add ``sweep`` to ``sub`` (the ``add_subparsers()`` of the ``squadlift`` parser)."""
     swp = sub.add_parser(
-        "sweep", parents=[quiet_options(), parallel_options(), batch_options()],
+        "sweep", parents=[quiet_options(), parallel_options(), batch_options(),
+                          timeseries_options()],
         formatter_class=FORMATTER,
         epilog=EXIT_CODES, help="many runs from a sweep spec, resumable, in parallel",
         description="Run the sweep of SPEC.toml (see studies.batch.spec and "
@@ -27,8 +30,9 @@ def register(sub) -> None:
         "runs/<run_id>/ and figures/. Running it again computes only the runs not yet "
         "complete; Ctrl-C or kill -9 keeps every finished run.")
     swp.add_argument("spec", metavar="SPEC.toml", help="the sweep spec file")
-    swp.add_argument("--out", default=None, metavar="DIR",
-                     help="output folder (default: results/sweeps/<spec name>)")
+    swp.add_argument("--out", default=None, metavar="DIR|URL",
+                     help="output folder or fsspec URL, e.g. s3://bucket/study (default: "
+                          "results/sweeps/<spec name>)")
     animate_option(swp)
     swp.set_defaults(handler=cmd_sweep)
 
@@ -39,9 +43,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from .console import table
 
     spec = SweepSpec.from_toml(Path(args.spec), max_runs=args.max_runs)
-    out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
+    out = output_folder(args.out) if args.out else Path("results") / "sweeps" / spec.name
+    if args.animate and not isinstance(out, Path):
+        from ..errors import ScenarioError
+
+        raise ScenarioError("--animate", args.out, "needs a local --out folder")
     result = run_sweep(spec, out, dask=args.dask, jobs=jobs(args), force=args.force,
-                       max_runs=args.max_runs, progress=not args.quiet)
+                       max_runs=args.max_runs, progress=not args.quiet,
+                       timeseries=args.timeseries)
     summary = result.summary
     if args.animate:
         animate_folders(batch_runs(out), args.quiet)

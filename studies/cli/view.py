@@ -37,23 +37,27 @@ def register(sub) -> None:
 
 
 def run_folders(folders: list[str]) -> list[Path]:
-    """The run folders given, a folder with ``runs/*/timeseries.csv`` standing for its runs.
+    """The run folders given, a folder with ``runs/*/`` run folders standing for its runs.
 
     Raises
     ------
     ScenarioError
         A folder that is neither, or more than ``MAX_RUNS`` runs.
     """
+    from ..loop.run_files import has_timeseries
+
     out = []
     for name in folders:
         folder = Path(name)
-        if (folder / "timeseries.csv").is_file():
+        if has_timeseries(folder):
             out.append(folder)
             continue
-        runs = sorted(p.parent for p in folder.glob("runs/*/timeseries.csv"))
+        runs = sorted({p.parent for p in folder.glob("runs/*/timeseries.*")
+                       if p.suffix in (".parquet", ".csv")})
         if not runs:
             raise ScenarioError("RUN_FOLDER", str(folder), "is not a run folder (no "
-                                "timeseries.csv) nor a folder of runs (no runs/*/)")
+                                "timeseries.parquet or .csv) nor a folder of runs "
+                                "(no runs/*/)")
         out += runs
     if len(out) > MAX_RUNS:
         raise ScenarioError("RUN_FOLDER", [str(p) for p in out],

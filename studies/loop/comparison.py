@@ -50,14 +50,16 @@ class Comparison:
     table: pd.DataFrame
     results: dict[str, SimulationResult]
 
-    def write(self, folder: str | os.PathLike[str], timeseries: bool = True) -> Path:
+    def write(self, folder: str | os.PathLike[str], timeseries: bool = True,
+              timeseries_format: str = "parquet") -> Path:
         """``comparison.csv`` and, per allocator, ``runs/<index>-<name>/`` (see
-        ``SimulationResult.to_csv``); figures are ``studies.plots.run``' business."""
+        ``SimulationResult.save``; its tables in ``timeseries_format``, ``"parquet"`` or
+        ``"csv"``); figures are ``studies.plots.run``' business."""
         out = Path(folder)
         write_csv(out / "comparison.csv", self.table)
         if timeseries:
             for k, (label, result) in enumerate(self.results.items()):
-                result.to_csv(out / "runs" / run_folder_name(k, label))
+                result.save(out / "runs" / run_folder_name(k, label), timeseries_format)
         return out
 
 

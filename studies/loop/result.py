@@ -31,7 +31,17 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ScenarioError
-from ..files import write_csv, write_json, write_text
+from ..files import json_text
+from ..location import Location
+from .run_files import (
+    TIMESERIES,
+    WEIGHTS,
+    check_format,
+    read_frame,
+    read_table,
+    table_file,
+    write_frame,
+)
 from .timer import STAGES
 
 AXES = ("x", "y", "z")
@@ -194,24 +204,43 @@ class SimulationResult:
     def completed(self) -> bool:
         return self.error is None
 
-    def to_csv(self, folder: str | os.PathLike[str]) -> Path:
-        """Write ``timeseries.csv``, ``summary.json``, ``scenario.toml`` and
-        ``adaptive_weights.csv`` into ``folder`` (atomically, file by file); returns it.
-        ``SimulationResult.load(folder)`` reads them back (figures need no re-simulation)."""
+    def save(self, folder: str | os.PathLike[str] | Location,
+             timeseries: str = "parquet") -> Location:
+        """Write the run into ``folder`` (a path or any fsspec URL), file by file, each in
+        one piece (atomically on a local disk): ``timeseries`` and ``adaptive_weights`` as
+        Parquet (``timeseries="parquet"``, the default) or CSV (``"csv"``; same columns),
+        ``summary.json`` and ``scenario.toml``. Returns the folder's location.
+        ``SimulationResult.load(folder)`` reads either back (figures need no re-simulation).
+
+        Raises
+        ------
+        ScenarioError
+            naming ``timeseries`` when it is not one of ``run_files.FORMATS``.
+        """
         import tomli_w
 
-        out = Path(folder)
-        out.mkdir(parents=True, exist_ok=True)
-        write_csv(out / "timeseries.csv", self.timeseries)
-        write_csv(out / "adaptive_weights.csv", weights_frame(self.timeseries.t, self.weights))
-        write_json(out / "summary.json", {"allocator": self.allocator, "error": self.error,
-                                          "wall_time": self.wall_time, **self.summary})
-        write_text(out / "scenario.toml", tomli_w.dumps(self.scenario))
+        check_format(timeseries)
+        out = Location.of(folder)
+        if out.is_local:
+            out.mkdir()
+        write_frame(out, TIMESERIES, self.timeseries, timeseries)
+        write_frame(out, WEIGHTS, weights_frame(self.timeseries.t, self.weights), timeseries)
+        (out / "summary.json").write_text(json_text(
+            {"allocator": self.allocator, "error": self.error, "wall_time": self.wall_time,
+             **self.summary}))
+        (out / "scenario.toml").write_text(tomli_w.dumps(self.scenario))
         return out
 
+    def to_csv(self, folder: str | os.PathLike[str] | Location) -> Path | Location:
+        """``save(folder, timeseries="csv")``: ``timeseries.csv``, ``adaptive_weights.csv``,
+        ``summary.json`` and ``scenario.toml`` (a local folder's ``Path`` is returned)."""
+        out = self.save(folder, timeseries="csv")
+        return out.local_path or out
+
     @classmethod
-    def load(cls, folder: str | os.PathLike[str]) -> SimulationResult:
-        """Read a folder written by ``to_csv``.
+    def load(cls, folder: str | os.PathLike[str] | Location) -> SimulationResult:
+        """Read a run folder written by ``save`` or ``to_csv`` (a path or any fsspec URL):
+        the Parquet tables, or the CSV ones of folders written before Parquet.
 
         Raises
         ------
@@ -221,25 +250,25 @@ class SimulationResult:
         import json
         import tomllib
 
-        src = Path(folder)
+        src = Location.of(folder)
 
         def read(name: str, parse):
             try:
-                return parse(src / name)
-            except (OSError, UnicodeDecodeError, ValueError, pd.errors.EmptyDataError,
-                    tomllib.TOMLDecodeError) as exc:
-                reason = "is empty" if isinstance(exc, pd.errors.EmptyDataError) else \
-                    f"cannot be read: {exc}"
-                raise ScenarioError(name, str(src / name), reason) from exc
+                return parse((src / name).read_text())
+            except FileNotFoundError as exc:
+                raise ScenarioError(name, str(src / name), "is missing") from exc
+            except (OSError, UnicodeDecodeError, ValueError, tomllib.TOMLDecodeError) as exc:
+                raise ScenarioError(name, str(src / name), f"cannot be read: {exc}") from exc
 
-        ts = read("timeseries.csv", pd.read_csv)
-        summary = read("summary.json", lambda p: json.loads(p.read_text(encoding="utf-8")))
-        scenario = read("scenario.toml",
-                        lambda p: tomllib.loads(p.read_text(encoding="utf-8")))
+        ts = read_table(src, TIMESERIES)
+        if ts.empty and not len(ts.columns):
+            raise ScenarioError(f"{TIMESERIES}", str(src), "is empty")
+        summary = read("summary.json", json.loads)
+        scenario = read("scenario.toml", tomllib.loads)
         weights = np.zeros((len(ts), 2, 1, 3))
-        wpath = src / "adaptive_weights.csv"
-        if wpath.exists():
-            weights = weights_array(read(wpath.name, pd.read_csv))
+        wfile = table_file(src, WEIGHTS)
+        if wfile is not None:
+            weights = weights_array(read_frame(wfile))
         allocator = summary.pop("allocator", "")
         error = summary.pop("error", None)
         wall = float(summary.get("wall_time", float("nan")))

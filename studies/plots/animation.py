@@ -185,7 +185,7 @@ def animate(source: RunSource | Recording, out: str | os.PathLike[str], *, fps: 
     Parameters
     ----------
     source : SimulationResult, path or Recording
-        The run (a folder holding ``timeseries.csv`` and ``scenario.toml``).
+        The run (a folder holding its time series, Parquet or CSV, and ``scenario.toml``).
     out : path
         The file to write (atomically: a partial file is renamed into place when done).
     fps : float

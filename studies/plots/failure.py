@@ -177,15 +177,19 @@ def outcome_grid(table: pd.DataFrame) -> Figure:
 def write_failure_figures(folder: str | os.PathLike[str], table: pd.DataFrame,
                           runs_dir: str | os.PathLike[str]) -> list[Path]:
     """``outcomes.png``, ``transients/<condition>.png`` (allocators overlaid) and
-    ``forces/<run_id>.png`` into ``folder``, reading each run's ``timeseries.csv`` from
-    ``runs_dir``; runs without one are left out. Returns the paths written."""
-    out, runs = Path(folder), Path(runs_dir)
+    ``forces/<run_id>.png`` into ``folder``, reading each run's time series (Parquet or CSV)
+    from ``runs_dir`` (a folder or any fsspec location); runs without one are left out.
+    Returns the paths written."""
+    from ..location import Location
+    from ..loop.run_files import TIMESERIES, read_frame, table_file
+
+    out, runs = Path(folder), Location.of(runs_dir)
     paths = [_save(out / "outcomes.png", outcome_grid(table))]
     series: dict[str, pd.DataFrame] = {}
     for _, row in table.iterrows():
-        path = runs / str(row.run_id) / "timeseries.csv"
-        if path.is_file():
-            series[str(row.run_id)] = pd.read_csv(path, usecols=lambda c: c in (
+        path = table_file(runs / str(row.run_id), TIMESERIES)
+        if path is not None:
+            series[str(row.run_id)] = read_frame(path, columns=lambda c: c in (
                 "t", "load_pos_err", "load_att_err") or (c[:1] in "FT" and c[1:].isdigit()))
     for k, (_, group) in enumerate(table.groupby(list(CONDITION), sort=False, dropna=False)):
         first = group.iloc[0]

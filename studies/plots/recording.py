@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..loop.result import SimulationResult
+from ..loop.run_files import has_timeseries
 
 TAUT, SLACK, CUT = 0, 1, 2
 """Rope states in ``Recording.rope_state``."""
@@ -42,16 +43,16 @@ def read_run(source: RunSource) -> SimulationResult:
     Raises
     ------
     ScenarioError
-        When ``source`` is not a run folder (no ``timeseries.csv``) or the run holds fewer
-        than two samples.
+        When ``source`` is not a run folder (no ``timeseries.parquet`` nor
+        ``timeseries.csv``) or the run holds fewer than two samples.
     """
     if isinstance(source, SimulationResult):
         result = source
     else:
         folder = Path(source)
-        if not (folder / "timeseries.csv").is_file():
+        if not has_timeseries(folder):
             raise ScenarioError("RUN_FOLDER", str(folder),
-                                "is not a run folder (no timeseries.csv)")
+                                "is not a run folder (no timeseries.parquet or .csv)")
         result = SimulationResult.load(folder)
     if len(result.timeseries) < 2:
         raise ScenarioError("RUN_FOLDER", str(source),
