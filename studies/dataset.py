@@ -21,7 +21,8 @@ A sweep or failure study folder (local or any fsspec URL) holds one time series 
 - ``filter`` is a pyarrow expression on the time-series columns, pushed down to the scan
   (row groups whose statistics rule it out are skipped).
 
-List-valued parameters come back as tuples, so they group and compare. Folders written
+List-valued parameters come back as tuples, so they group and compare; text keys
+(``run_id``, ``allocator``, ...) as pandas categoricals (one code per sample, not a string). Folders written
 before Parquet (``timeseries.csv``) are read through pyarrow's CSV dataset the same way.
 ``StudyDataset`` keeps the index of runs (``.runs``: one row per run with a time series,
 its parameters and ``status``) and the pyarrow dataset itself (``.dataset()``) for more.
@@ -125,8 +126,8 @@ class StudyDataset:
 
     def dataset(self, run_ids: Sequence[str] | None = None) -> Any:
         """The pyarrow dataset of the runs ``run_ids`` (default: all) with a ``run_id``
-        field; Parquet runs only (``None`` when none of them is Parquet)."""
-        return self._datasets(run_ids)[0]
+        field and every run's columns; Parquet runs only (``None`` when none is Parquet)."""
+        return self._datasets(run_ids, None)[0]
 
     def to_table(self, columns: Sequence[str] | None = None,
                  where: Mapping[str, Any] | None = None, filter: Any = None) -> Any:
@@ -138,7 +139,7 @@ class StudyDataset:
         if not ids:
             return pa.table({"run_id": pa.array([], pa.string())})
         tables = []
-        for data in self._datasets(ids):
+        for data in self._datasets(ids, columns):
             if data is None:
                 continue
             names = data.schema.names
@@ -161,19 +162,30 @@ class StudyDataset:
         """One DataFrame: ``runs``' keys and parameters, then the time-series ``columns``
         (default: all), for the runs ``where`` keeps and the samples ``filter`` keeps;
         runs in the study's order, samples in time order."""
+        import numpy as np
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
         table = self.to_table(columns, where, filter)
-        series = table.to_pandas()
         info = self.runs.drop(columns=[c for c in ("status",) if c in self.runs])
-        order = {rid: k for k, rid in enumerate(info.run_id)}
-        series.insert(0, "_order", series.run_id.map(order))
-        series["_row"] = range(len(series))
-        merged = info.merge(series, on="run_id", how="inner")
-        merged = merged.sort_values(["_order", "_row"], kind="stable")
-        return merged.drop(columns=["_order", "_row"]).reset_index(drop=True)
+        codes = pc.index_in(table.column("run_id"),
+                            value_set=pa.array(list(info.run_id), pa.string()))
+        codes = codes.to_numpy(zero_copy_only=False).astype(np.int64)
+        if len(codes) > 1 and np.any(np.diff(codes) < 0):  # the study's order, stable
+            order = np.argsort(codes, kind="stable")
+            table, codes = table.take(pa.array(order)), codes[order]
+        text = [c for c in info.columns if info[c].map(type).eq(str).all()]
+        keys = info.astype(dict.fromkeys(text, "category")).take(codes).reset_index(drop=True)
+        series = table.drop_columns(["run_id"]).to_pandas()
+        return pd.concat([keys, series], axis=1)
 
     # -- internals -----------------------------------------------------------------------
-    def _datasets(self, run_ids: Sequence[str] | None) -> tuple[Any, Any]:
-        """``(parquet dataset or None, csv dataset or None)`` of ``run_ids``."""
+    def _datasets(self, run_ids: Sequence[str] | None,
+                  columns: Sequence[str] | None) -> tuple[Any, Any]:
+        """``(parquet dataset or None, csv dataset or None)`` of ``run_ids``. Its schema is
+        the first run's; when ``columns`` asks for one that run lacks (or for every column),
+        the union of every selected run's (runs of different sizes have different
+        columns; a run without a column reads as nulls there)."""
         import pyarrow as pa
         import pyarrow.dataset as ds
 
@@ -193,7 +205,9 @@ class StudyDataset:
                 continue
             data = ds.dataset(paths, filesystem=fs, format=fmt, partitioning=partitioning,
                               partition_base_dir=base)
-            if fmt == "parquet" and len(paths) > 1:
+            first = data.schema.names
+            if fmt == "parquet" and len(paths) > 1 and (
+                    columns is None or any(c not in first for c in columns)):
                 schema = pa.unify_schemas([f.physical_schema for f in data.get_fragments()]
                                           + [pa.schema([("run_id", pa.string())])],
                                           promote_options="permissive")
