@@ -123,3 +123,24 @@ def test_an_unknown_parameter_or_column_is_refused_naming_it(sweep_out, kwargs, 
 def test_a_folder_without_runs_is_refused_naming_it(tmp_path):
     with pytest.raises(ScenarioError, match="no run with a time series"):
         read_study(tmp_path)
+
+
+def test_a_failure_study_in_an_fsspec_store_resumes_and_reads_back_from_it():
+    import fsspec
+
+    from studies.failure import load_failure_table
+
+    url = "memory://squadlift-dataset/failure"
+    try:
+        first = run_failure_study(FailureSpec.from_toml(FAILURE), url, progress=False)
+        again = run_failure_study(FailureSpec.from_toml(FAILURE), url, progress=False)
+        assert (first.computed, again.computed, again.skipped) == (2, 0, 2)
+        table = load_failure_table(url)
+        assert list(table.run_id) == list(first.table.run_id)
+        frame = read_study(url, columns=["t", "load_pos_err"])
+        assert frame.run_id.nunique() == 2 and set(frame.kind) == {"rope_cut"}
+        fs = fsspec.filesystem("memory")
+        assert fs.glob("/squadlift-dataset/failure/figures/*.png")
+        assert fs.glob("/squadlift-dataset/failure/runs/*/failure.json")
+    finally:
+        fsspec.filesystem("memory").rm("/squadlift-dataset", recursive=True)
