@@ -22,8 +22,9 @@ A sweep or failure study folder (local or any fsspec URL) holds one time series 
   (row groups whose statistics rule it out are skipped).
 
 List-valued parameters come back as tuples, so they group and compare; text keys
-(``run_id``, ``allocator``, ...) as pandas categoricals (one code per sample, not a string). Folders written
-before Parquet (``timeseries.csv``) are read through pyarrow's CSV dataset the same way.
+(``run_id``, ``allocator``, ...) as pandas categoricals (one code per sample, not a string).
+Folders written before Parquet (``timeseries.csv``) are read through pyarrow's CSV dataset
+the same way.
 ``StudyDataset`` keeps the index of runs (``.runs``: one row per run with a time series,
 its parameters and ``status``) and the pyarrow dataset itself (``.dataset()``) for more.
 """
