@@ -14,7 +14,7 @@ could bring it back.
 
     python benchmarks/carrier_tilt_figure.py RUN_FOLDER [RUN_FOLDER ...] --out figure.png
 
-Each RUN_FOLDER is a saved run (``timeseries.csv`` and ``scenario.toml``, e.g.
+Each RUN_FOLDER is a saved run (its time series, Parquet or CSV, and ``scenario.toml``, e.g.
 ``results/failure_targets/runs/<run_id>``); prints, per run and survivor, the largest
 ``tilt_needed`` after the failure and the share of samples above ``max_tilt``.
 """
@@ -34,6 +34,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from studies.loop.run_files import read_table  # noqa: E402
 from studies.scenario import Scenario  # noqa: E402
 
 
@@ -57,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     fig, axes = plt.subplots(len(args.runs), 1, figsize=(9, 3.2 * len(args.runs)),
                              squeeze=False, sharex=True)
     for k, folder in enumerate(args.runs):
-        ts = pd.read_csv(folder / "timeseries.csv")
+        ts = read_table(folder, "timeseries")
         scenario = Scenario.from_dict(tomllib.loads((folder / "scenario.toml").read_text()), "")
         q, limit = scenario.quad, scenario.quad_control.max_tilt
         failed = {e.agent for e in scenario.failures}

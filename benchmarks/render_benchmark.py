@@ -32,7 +32,7 @@ def _simulated(folder: Path, allocator: str, values: dict) -> Path:
         warnings.simplefilter("ignore")
         result = simulate(Scenario.paper().with_values(values) if values else
                           Scenario.paper(), allocator)
-    return result.to_csv(folder)
+    return Path(result.save(folder))
 
 
 def _timed(call):

@@ -1,7 +1,7 @@
 """Figures of the failure study and of the survivability map (matplotlib PNGs, from saved
 tables, so they can be redrawn without simulating).
 
-Failure study (``failure.csv`` rows and the runs' ``timeseries.csv``):
+Failure study (``failure.csv`` rows and the runs' time series, Parquet or CSV):
 ``rope_forces_around_failure`` (one run: |F_i| allocated solid, the tension T_i applied
 dotted, the failure and its detection marked, the delay shaded), ``load_error_transients``
 (one failure condition: the load's position and attitude errors against the time since the
