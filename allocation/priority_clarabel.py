@@ -25,6 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .base import Outcome
+from .carrier import carrier_blocks, scaled_carrier
 from .problem import AllocationProblem
 from .result import AllocationStatus
 from .socp_data import ConeRows
@@ -101,6 +102,8 @@ def least_residual(problem: AllocationProblem, force: np.ndarray | None, *,
             mat[:, 3 * pos:3 * pos + 3] = -cone_rows.gains[j]
             add(mat, cone_rows.offsets[j] / scale, clarabel.SecondOrderConeT(3))
     for mat, vec, cone in (extra(scale) if extra is not None else []):
+        add(mat, vec, cone)
+    for mat, vec, cone in carrier_blocks(scaled_carrier(problem, scale), k):
         add(mat, vec, cone)
     diag = np.r_[np.full(nf, REGULARISATION), np.zeros(nv - nf)]
     if epigraph:  # |A_r F - r| <= s

@@ -7,6 +7,7 @@ such that
     <a_i, F_i>^2 <= |F_i|^2 (|a_i|^2 - r^2),  a_i = R p_i - r_o e3   (11)-(12)
     F_i . e3 >= 0                                                    (13)
     |F_i| <= max_force_i (optional),  F_i = 0 for inactive ropes
+    |F_ih| <= tan(carrier_tilt) (carrier_lift + F_iz)  (optional: the carrier cone)
     minimising sum_i |F_i|  (+ tie_break / 2 sum_i |F_i|^2)          (14)-(15)
 
 The optional ``tie_break`` (1/N, default 0: the paper's program verbatim) adds a small
@@ -105,6 +106,15 @@ class AllocationProblem:
         ``"exact"`` (default) reports ``infeasible``; ``"force-first"`` keeps every hard
         constraint and returns the forces closest to (10), force first, then torque, with
         status ``degraded``. A feasible program's answer is the same under both.
+    carrier_tilt : None or float
+        Optional bound (rad, in ``(0, pi/2)``) on the tilt a quad-rotor needs to hold its rope's
+        force at rest: its thrust ``m_q g e3 + F_i`` within ``carrier_tilt`` of vertical, the
+        convex CARRIER CONE ``|(F_ix, F_iy)| <= tan(carrier_tilt) (carrier_lift + F_iz)``
+        (apex at ``-carrier_lift e3``). Not in the paper: without it the exact program may ask
+        a survivor for a near-horizontal pull no vehicle holds upright (a redistribution
+        after a cut rope). A hard constraint like (12), kept by the prioritised wrench.
+    carrier_lift : float
+        ``m_q g`` (N, ``>= 0``) of the carrier cone: each quad-rotor's weight.
     """
 
     tie_points: np.ndarray
@@ -117,6 +127,8 @@ class AllocationProblem:
     active: np.ndarray | None = None
     tie_break: float = 0.0
     priority: str = "exact"
+    carrier_tilt: float | None = None
+    carrier_lift: float = 0.0
     # derived on construction
     arms: np.ndarray = field(init=False, repr=False)
     """``R p_i`` ``(n, 3)``: world-frame lever arms of the tie points."""
@@ -168,6 +180,16 @@ class AllocationProblem:
         if tie_break < 0:
             raise AllocationError("tie_break", self.tie_break, "must be >= 0")
         check_priority(self.priority)
+        if self.carrier_tilt is not None:
+            tilt = _scalar("carrier_tilt", self.carrier_tilt)
+            if not 0.0 < tilt < 0.5 * math.pi:
+                raise AllocationError("carrier_tilt", self.carrier_tilt,
+                                      "must be in (0, pi/2) rad (or None: no carrier cone)")
+            object.__setattr__(self, "carrier_tilt", tilt)
+        lift = _scalar("carrier_lift", self.carrier_lift)
+        if lift < 0:
+            raise AllocationError("carrier_lift", self.carrier_lift, "must be >= 0 N")
+        object.__setattr__(self, "carrier_lift", lift)
 
         arms = pts @ rot.T
         axes = arms - r_o * E3
@@ -304,6 +326,29 @@ class AllocationProblem:
         mags = np.sqrt(np.einsum("ij,ij->i", forces, forces))
         perp = np.sqrt(np.einsum("ij,ij->i", *(2 * (cross_rows(unit, forces),))))
         return self.sphere_radius / self.axis_norms * mags - perp
+
+    @property
+    def carrier_slope(self) -> float | None:
+        """``tan(carrier_tilt)``, or ``None`` without a carrier cone."""
+        return None if self.carrier_tilt is None else math.tan(self.carrier_tilt)
+
+    def carrier_miss(self, forces: np.ndarray) -> np.ndarray:
+        """Per-rope distance (N) of ``F_i`` outside the carrier cone ``(n,)``; ``<= 0`` inside
+        (zeros without a carrier cone). The cone's half-angle is ``carrier_tilt``, so the
+        distance is ``cos(t) |F_h| - sin(t) (carrier_lift + F_z)``."""
+        forces = self._forces(forces)
+        if self.carrier_tilt is None:
+            return np.zeros(self.n)
+        horizontal = np.hypot(forces[:, 0], forces[:, 1])
+        return (math.cos(self.carrier_tilt) * horizontal
+                - math.sin(self.carrier_tilt) * (self.carrier_lift + forces[:, 2]))
+
+    def carrier_tilts(self, forces: np.ndarray) -> np.ndarray:
+        """The static tilt (rad) each quad-rotor needs to hold ``forces`` ``(n, 3)``:
+        ``atan2(|F_h|, carrier_lift + F_z)`` ``(n,)``."""
+        forces = self._forces(forces)
+        return np.arctan2(np.hypot(forces[:, 0], forces[:, 1]),
+                          self.carrier_lift + forces[:, 2])
 
     def line_clearance(self, forces: np.ndarray) -> np.ndarray:
         """Per-rope distance (m) from the sphere to the line along ``F_i``, minus ``r``.

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from .base import Allocator, Outcome
+from .carrier import carrier_faces
 from .cones import inscribed_cones
 from .errors import AllocationError
 from .problem import AllocationProblem
@@ -95,7 +96,19 @@ class ConeGeometry:
         return 1 if self.cap == "plane" else self.faces
 
     def __call__(self, problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray]:
-        """``(blocks (n, 3, F + c), cap_bounds (n, c))`` of ``QPData``."""
+        """``(blocks (n, 3, F + c), cap_bounds (n, c))`` of ``QPData``; a problem with a
+        carrier cone adds its ``F`` polygon rows (``allocation.carrier.carrier_faces``) to
+        the caps."""
+        blocks, bounds = self._cones(problem)
+        if problem.carrier_tilt is None:
+            return blocks, bounds
+        normals, bound = carrier_faces(problem, self.faces)
+        n = problem.n
+        blocks = np.concatenate([blocks, np.broadcast_to(normals.T, (n, 3, self.faces))],
+                                axis=2)
+        return blocks, np.concatenate([bounds, np.full((n, self.faces), bound)], axis=1)
+
+    def _cones(self, problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray]:
         table = cone_table(problem, self.half_turn_cos)
         n, faces = problem.n, self.faces
         frames = table[:, :9].reshape(n, 3, 3).transpose(0, 2, 1)  # columns d, b1, b2

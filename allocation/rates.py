@@ -109,3 +109,7 @@ def _number(name: str, value: object, low: float, high: float, low_open: bool = 
         raise AllocationError(name, value, f"must be a finite number in {bracket}{low:g}, "
                                            f"{high:g})")
     return number
+
+
+NO_RATES = RateLimits()
+"""No rate option on (the carrier cone's rows ride on the same machinery without them)."""

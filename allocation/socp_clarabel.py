@@ -11,6 +11,8 @@ convex-concave passes, ``SampleData.penalty`` set) ``x = (t, sigma_1, ..., sigma
     then n x SOC(4)                       |F_i| <= t_i  (epigraph of (14))
     then n x SOC(3)                       G_i F_i + h_i [+ (sigma_i, 0, 0)] in SOC(3)
                                           (inner approx. of (12) [relaxed by its slack])
+    [then n x SOC(3)                      (k (lift + F_iz), F_ix, F_iy) in SOC(3)
+                                          (the carrier cone, when the problem has one)]
     objective          q = (1, [p,] 0)    sum_i t_i [+ p sum_i sigma_i]               (14)
                        P = diag(0, w I)   + w/2 sum_i |F_i|^2 (the problem's tie-break)
 
@@ -132,9 +134,10 @@ class _Layout:
     are listed below); ``order`` maps triplet order to CSC order.
     """
 
-    def __init__(self, n: int, slacks: bool = False):
+    def __init__(self, n: int, slacks: bool = False, carrier: bool = False):
         self.n = n
         self.slacks = slacks
+        self.carrier = carrier
         ropes = np.arange(n)
         tcol = ropes  # (n,) column of t_i
         scol = n + ropes  # (n,) column of sigma_i (with slacks)
@@ -145,7 +148,8 @@ class _Layout:
         up0, bnd0 = 6, 6 + n
         epi0 = 6 + (3 if slacks else 2) * n
         cone0 = epi0 + 4 * n
-        self.m = cone0 + 3 * n
+        carrier0 = cone0 + 3 * n
+        self.m = carrier0 + (3 * n if carrier else 0)
         rows, cols = [], []
         # (10): a dense 6 x 3 block per rope (as cvxpy's parametrised matrix has it), entry
         # (k, j) = row j of (f, tau) against F_ik
@@ -173,6 +177,11 @@ class _Layout:
             rows += [bnd0 + n + ropes, cone0 + 3 * ropes]
             cols += [scol, scol]
             names += ["slack_sign", "slack_cone"]
+        if carrier:
+            # the carrier cone: rows (slope F_z, F_x, F_y) of rope i
+            rows.append((carrier0 + 3 * ropes[:, None] + np.arange(3)[None, :]).ravel())
+            cols.append(fcol[:, [2, 0, 1]].ravel())
+            names.append("carrier")
         sizes = [len(r) for r in rows]
         self.slices = {}
         start = 0
@@ -198,12 +207,16 @@ class _Layout:
         self.b_up = slice(up0, up0 + n)
         self.b_bound = slice(bnd0, bnd0 + n)
         self.b_cone = slice(cone0, cone0 + 3 * n)
+        self.b_carrier = slice(carrier0, self.m)
+        if carrier:
+            self.values[self.slices["carrier"]] = -1.0
         self.q = np.zeros(self.width)
         self.q[:n] = 1.0
         self.cones = ([clarabel.ZeroConeT(6),
                        clarabel.NonnegativeConeT((3 if slacks else 2) * n)]
                       + [clarabel.SecondOrderConeT(4) for _ in range(n)]
-                      + [clarabel.SecondOrderConeT(3) for _ in range(n)])
+                      + [clarabel.SecondOrderConeT(3)
+                         for _ in range(2 * n if carrier else n)])
 
     def fill(self, data: SampleData) -> tuple[np.ndarray, np.ndarray]:
         """``nzval`` ``(nnz,)`` in CSC order and ``b`` ``(m,)`` for ``data``."""
@@ -219,6 +232,10 @@ class _Layout:
         b[self.b_up] = data.upward_value
         b[self.b_bound] = data.bound_value
         b[self.b_cone] = data.rows.offsets.ravel()
+        if self.carrier:
+            slope, lift = data.carrier
+            v[self.slices["carrier"].start:self.slices["carrier"].stop:3] = -slope
+            b[self.b_carrier.start:self.b_carrier.stop:3] = slope * lift
         return v[self.order], b
 
     def objective(self, penalty: float | None) -> np.ndarray:
@@ -262,7 +279,7 @@ class ClarabelBackend:
         self.tolerance = tolerance
         self.max_iterations = max_iterations
         self.setups = 0
-        self._spaces: dict[bool, _Workspace] = {}
+        self._spaces: dict[tuple[bool, bool], _Workspace] = {}
         self._n: int | None = None
 
     def settings(self, retry: bool = False) -> clarabel.DefaultSettings:
@@ -284,9 +301,10 @@ class ClarabelBackend:
         if self._n != n:
             self._spaces = {}
             self._n = n
-        space = self._spaces.get(slacks)
+        kind = (slacks, data.carrier is not None)
+        space = self._spaces.get(kind)
         if space is None:
-            space = self._spaces[slacks] = _Workspace(_Layout(n, slacks))
+            space = self._spaces[kind] = _Workspace(_Layout(n, *kind))
         layout = space.layout
         nzval, b = layout.fill(data)
         if space.solver is None:

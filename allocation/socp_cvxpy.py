@@ -56,7 +56,8 @@ class CvxpySOCPAllocator(SOCPAllocator, CvxpyAllocator):
         return max(1.0, float(np.abs(problem.force).max()))
 
     def formulate(self, p: Parameters) -> Formulation:
-        n, slacks = p.n, bool(p.variant)
+        n = p.n
+        slacks, carrier = p.variant if isinstance(p.variant, tuple) else (bool(p.variant), False)
         x = cp.Variable(3 * n, name="forces")
         t = cp.Variable(n, name="magnitudes")
         sigma = cp.Variable(n, name="slacks") if slacks else None
@@ -79,10 +80,16 @@ class CvxpySOCPAllocator(SOCPAllocator, CvxpyAllocator):
             cp.SOC(t, forces, axis=1),  # |F_i| <= t_i, epigraph of (14)
             cp.SOC(s[0], cp.vstack([s[1], s[2]]), axis=0),  # inner approximation of (12)
         ]
+        slope = lift = None
+        if carrier:  # (slope (lift + F_iz), F_ix, F_iy) in SOC(3): the carrier cone
+            slope = cp.Parameter(nonneg=True, name="carrier_slope")
+            lift = cp.Parameter(nonneg=True, name="carrier_offset")  # slope * lift / scale
+            constraints.append(cp.SOC(slope * forces[:, 2] + lift, forces[:, 0:2], axis=1))
         # plus the problem's tie-break w/2 sum |F_i|^2
         objective = objective + 0.5 * p.tie_break * cp.sum_squares(x)
         return Formulation(forces, objective, constraints,
                            {"gains": gains, "offsets": offsets, "penalty": penalty,
+                            "carrier": (slope, lift),
                             "parts": [t, sigma, x] if slacks else [t, x]})
 
     def update(self, problem: AllocationProblem, formulation: Formulation,
@@ -93,6 +100,9 @@ class CvxpySOCPAllocator(SOCPAllocator, CvxpyAllocator):
         own["offsets"].value = data.rows.offsets.T
         if own["penalty"] is not None:
             own["penalty"].value = data.penalty
+        slope, lift = own["carrier"]
+        if slope is not None:
+            slope.value, lift.value = data.carrier[0], data.carrier[0] * data.carrier[1]
 
     def _backend_solve(self, problem: AllocationProblem, data: SampleData) -> BackendAnswer:
         slacks = data.penalty is not None
@@ -106,7 +116,8 @@ class CvxpySOCPAllocator(SOCPAllocator, CvxpyAllocator):
 
     def _attempt(self, problem: AllocationProblem, data: SampleData, slacks: bool,
                  extra: Any) -> BackendAnswer:
-        got: ProgramAnswer = self.solve_program(problem, slacks, data, extra)
+        variant = (slacks, data.carrier is not None) if data.carrier is not None else slacks
+        got: ProgramAnswer = self.solve_program(problem, variant, data, extra)
         if got.error is not None:
             return BackendAnswer(None, f"NumericalError ({got.error})", 0, float("nan"))
         status = _native(got.status)

@@ -116,7 +116,9 @@ class SampleData:
       ``tie_break * scale`` (the problem's tie-break, see ``AllocationProblem``);
     - ``penalty``: ``None`` for the program without slacks (the inscribed cones), else the
       weight of ``sum sigma_i`` (each rope's slack on its cone, module docstring), per N of
-      slack in N of objective.
+      slack in N of objective;
+    - ``carrier``: ``None``, or ``(tan(carrier_tilt), carrier_lift / scale)`` of the problem's
+      carrier cone, one more SOC(3) per rope: ``(slope (lift + y_iz), y_ix, y_iy)``.
     """
 
     arms: np.ndarray
@@ -129,6 +131,7 @@ class SampleData:
     scale: float
     quadratic: float = 0.0
     penalty: float | None = None
+    carrier: tuple[float, float] | None = None
 
     @property
     def n(self) -> int:
@@ -159,6 +162,8 @@ def sample_data(problem: AllocationProblem, rows: ConeRows,
         scale=scale,
         quadratic=problem.tie_break * scale,
         penalty=penalty,
+        carrier=(None if problem.carrier_tilt is None
+                 else (problem.carrier_slope, problem.carrier_lift / scale)),
     )
 
 

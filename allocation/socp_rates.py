@@ -18,6 +18,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
+from .carrier import carrier_blocks
 from .rates import RateLimits, turn_frames
 from .socp_clarabel import BackendAnswer, solver_settings
 from .socp_data import SampleData
@@ -83,7 +84,8 @@ def solve_with_rates(data: SampleData, rates: RateLimits, previous: np.ndarray,
         mat = np.zeros((3, nv))
         mat[:, f0 + 3 * pos:f0 + 3 * pos + 3] = -data.rows.gains[j]
         add(mat, data.rows.offsets[j], clarabel.SecondOrderConeT(3))
-    for mat, vec, cone in rate_blocks(rates, previous, mask, data.scale):
+    for mat, vec, cone in rate_blocks(rates, previous, mask, data.scale) + carrier_blocks(
+            data.carrier, k):
         full = np.zeros((mat.shape[0], nv))
         full[:, f0:] = mat
         add(full, vec, cone)

@@ -35,7 +35,7 @@ import numpy as np
 from .base import Allocator, Outcome
 from .errors import AllocationError
 from .problem import AllocationProblem
-from .rates import rate_options
+from .rates import NO_RATES, rate_options
 from .result import AllocationStatus
 from .sqp_driver import SLSQPDriver, SLSQPRun
 from .sqp_layout import RopeLayout
@@ -166,11 +166,18 @@ class SQPAllocator(Allocator):
         return RopeProgram(problem, work.layout, self.smoothing, self._sample_rates(problem))
 
     def _sample_rates(self, problem: AllocationProblem) -> SampleRates | None:
-        if not self.rates.applies(self._previous, problem.n):
-            return None
+        """This sample's extra rows: the rate limits (when they apply) and the problem's
+        carrier cone (when it has one)."""
+        slope = problem.carrier_slope
+        carrier = None if slope is None else (slope, problem.carrier_lift)
         act = problem.mask
-        return SampleRates(self.rates, self._previous[act],
-                           self.rates.turning(self._previous, act)[act])
+        if self.rates.applies(self._previous, problem.n):
+            return SampleRates(self.rates, self._previous[act],
+                               self.rates.turning(self._previous, act)[act], carrier)
+        if carrier is None:
+            return None
+        k = int(act.sum())
+        return SampleRates(NO_RATES, np.zeros((k, 3)), np.zeros(k, dtype=bool), carrier)
 
     def _workspace_for(self, problem: AllocationProblem) -> _Workspace:
         rates = self._sample_rates(problem)

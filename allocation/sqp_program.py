@@ -19,6 +19,8 @@ SLSQP works in scaled variables ``y`` with ``F_i = T_i y_i`` (``RopeProgram.scal
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.optimize import nnls
 
@@ -262,9 +264,13 @@ class SampleRates:
     """This sample's rate limits for ``RopeProgram`` (``allocation.rates``), on the ``k``
     ropes in service: ``previous`` ``(k, 3)``, the change bound (``k`` rows, N, when set) and
     the turn bound (``2k`` rows when set: ``e.F >= 0`` and ``((e.F)^2 - cos^2 |F|^2) / s``;
-    ropes that were slack get the vacuous value 1 and a zero gradient)."""
+    ropes that were slack get the vacuous value 1 and a zero gradient), and the problem's
+    carrier cone (``k`` rows when ``carrier = (tan(carrier_tilt), carrier_lift)`` is given:
+    ``(tan^2 (lift + F_z)^2 - |F_h|^2) / s``; with (13) and ``lift >= 0`` only its upper
+    nappe is reachable, so the row is the convex cone of ``AllocationProblem``)."""
 
-    def __init__(self, limits: RateLimits, previous: np.ndarray, turning: np.ndarray):
+    def __init__(self, limits: RateLimits, previous: np.ndarray, turning: np.ndarray,
+                 carrier: tuple[float, float] | None = None):
         self.weight = limits.rate_weight
         self.previous = previous
         self.change = limits.max_change
@@ -275,7 +281,9 @@ class SampleRates:
                              0.0)
         self.cos2 = 0.0 if self.turn is None else float(np.cos(self.turn) ** 2)
         k = previous.shape[0]
-        self.rows = (k if self.change is not None else 0) + (2 * k if self.turn is not None else 0)
+        self.carrier = carrier
+        self.rows = ((k if self.change is not None else 0) + (2 * k if self.turn is not None else 0)
+                     + (k if carrier is not None else 0))
 
     def values(self, forces: np.ndarray, sq: np.ndarray, weight: np.ndarray) -> np.ndarray:
         out = []
@@ -287,6 +295,10 @@ class SampleRates:
             vacuous = 1.0 - self.turning
             out.append(self.turning * dot + vacuous)
             out.append(self.turning * weight * (dot * dot - self.cos2 * sq) + vacuous)
+        if self.carrier is not None:
+            slope, lift = self.carrier
+            up = lift + forces[:, 2]
+            out.append(weight * (slope * slope * up * up - forces[:, 0] ** 2 - forces[:, 1] ** 2))
         return np.concatenate(out) if out else np.zeros(0)
 
     def gradients(self, forces: np.ndarray, weight: np.ndarray) -> list[np.ndarray]:
@@ -299,6 +311,11 @@ class SampleRates:
             out.append(self.turning[:, None] * self.axis)
             out.append((self.turning * weight)[:, None]
                        * 2.0 * (dot[:, None] * self.axis - self.cos2 * forces))
+        if self.carrier is not None:
+            slope, lift = self.carrier
+            grad = -2.0 * forces
+            grad[:, 2] = 2.0 * slope * slope * (lift + forces[:, 2])
+            out.append(weight[:, None] * grad)
         return out
 
     def violation(self, forces: np.ndarray) -> float:
@@ -312,6 +329,12 @@ class SampleRates:
             perp = np.linalg.norm(forces - dot[:, None] * self.axis, axis=1)
             miss = np.cos(self.turn) * perp - np.sin(self.turn) * dot
             worst = max(worst, float((self.turning * miss).max()))
+        if self.carrier is not None:
+            slope, lift = self.carrier
+            tilt = math.atan(slope)
+            miss = (math.cos(tilt) * np.hypot(forces[:, 0], forces[:, 1])
+                    - math.sin(tilt) * (lift + forces[:, 2]))
+            worst = max(worst, float(miss.max()))
         return worst
 
 

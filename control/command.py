@@ -28,7 +28,7 @@ from dynamics.errors import ModelError
 from dynamics.rotations import E3, cross_rows, world_rate_map
 from dynamics.validation import finite_array, non_negative, positive
 
-from .transition import blend, transition_durations
+from .transition import blend, swung, transition_durations
 
 DEFAULT_SLACK_FORCE = 1e-3
 """N. Below this a rope's direction is meaningless: working tensions are ~10 N, solver noise
@@ -230,6 +230,10 @@ class CommandGenerator:
         self._directions = np.tile(E3, (n, 1))
         self.dt = float(dt)
         self._pending: tuple[np.ndarray, float] | None = None
+        self._swing: tuple[tuple[np.ndarray, float], float] | None = None
+        """After a failure transition with a swing speed: its settings and the most an anchor
+        may move in one sample (m) before a new transition starts."""
+        self._raw: np.ndarray | None = None  # the last sample's raw anchors
         self._start = np.zeros((n, 3))
         self._durations = np.ones(n)
         self._elapsed = np.inf
@@ -262,15 +266,20 @@ class CommandGenerator:
         """Filtered references and their derivatives at this sample, each ``(n, 3)``."""
         return self.fly(self.references(load_position, load_rotation, forces))
 
-    def begin_transition(self, budget: np.ndarray, min_duration: float) -> None:
+    def begin_transition(self, budget: np.ndarray, min_duration: float,
+                         swing_speed: float | None = None) -> None:
         """From the next ``fly`` on, move each reference from where it is to its new (16)
         point on a minimum-jerk path (``control.transition``) within ``budget`` ``(n,)``
-        (m/s^2, > 0), lasting at least ``min_duration`` (s)."""
+        (m/s^2, > 0), lasting at least ``min_duration`` (s). With ``swing_speed`` (m/s,
+        > 0) every later raw point that moves faster than it in one sample (a slack rope
+        taut again in another direction) starts a new transition with the same budget."""
         budget = np.asarray(budget, dtype=float)
         n = self.tie_points.shape[0]
         if budget.shape != (n,) or not np.all(budget > 0):
             raise ModelError("transition.budget", budget, f"must be {n} values > 0")
         self._pending = (budget.copy(), non_negative("transition.min_duration", min_duration))
+        self._swing = None if swing_speed is None else (
+            self._pending, positive("transition.swing_speed", swing_speed) * self.dt)
 
     @property
     def transition_active(self) -> bool:
@@ -280,6 +289,10 @@ class CommandGenerator:
     def fly(self, points: np.ndarray) -> FilteredCommand:
         """The filter's outputs for raw (16) ``points`` ``(n, 3)``, through a failure
         transition when one is under way; advances one sample."""
+        if self._pending is None and self._swing is not None and swung(points, self._raw,
+                                                                       self._swing[1]):
+            self._pending = self._swing[0]  # a rope taut again in another direction
+        self._raw = points
         if self._pending is not None:
             budget, shortest = self._pending
             self._pending = None
@@ -318,6 +331,7 @@ class CommandGenerator:
         self.filter.reset(points, velocities)
         self._last = points.copy()
         self._pending, self._elapsed = None, np.inf
+        self._swing, self._raw = None, None
         return points, velocities
 
     def sample(self, load: np.ndarray, rotation: np.ndarray, v_position: np.ndarray,

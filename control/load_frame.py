@@ -29,10 +29,10 @@ import numpy as np
 
 from dynamics.errors import ModelError
 from dynamics.rotations import E3, cross_rows, world_rate_map, world_rate_map_dot
-from dynamics.validation import finite_array, non_negative
+from dynamics.validation import finite_array, non_negative, positive
 
 from .command import CommandFilter, FilteredCommand, FilterSpec
-from .transition import blend, transition_durations
+from .transition import blend, swung, transition_durations
 
 _E3_CROSS_T = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
 """``v @ _E3_CROSS_T = e3 x v`` row by row."""
@@ -76,21 +76,31 @@ class LoadFrameCommandGenerator:
         self._directions = np.tile(E3, (self.n, 1))  # heading frame, unit
         self.dt = float(dt)
         self._pending: tuple[np.ndarray, float] | None = None
+        self._swing: tuple[tuple[np.ndarray, float], float] | None = None
+        """After a failure transition with a swing speed: its settings and the most an anchor
+        may move in one sample (m) before a new transition starts."""
+        self._raw: np.ndarray | None = None  # the last sample's raw anchors
         self._start = np.zeros((self.n, 3))  # heading frame, where the transition began
         self._durations = np.ones(self.n)
         self._elapsed = np.inf  # no transition under way
         self._last = np.zeros((self.n, 3))  # the rope vectors flown at the last sample
 
     # -- failure transitions (control.transition) ------------------------------------------
-    def begin_transition(self, budget: np.ndarray, min_duration: float) -> None:
+    def begin_transition(self, budget: np.ndarray, min_duration: float,
+                         swing_speed: float | None = None) -> None:
         """From the next ``update`` on, move each reference from where it is to its new
         anchor on a minimum-jerk path (``control.transition``) whose duration keeps its
         acceleration within ``budget`` ``(n,)`` (m/s^2, > 0), and lasts at least
-        ``min_duration`` (s). A transition under way restarts from where it has got to."""
+        ``min_duration`` (s). A transition under way restarts from where it has got to.
+        With ``swing_speed`` (m/s, > 0) every later anchor that moves faster than it in one
+        sample (a slack rope taut again in another direction) starts a new transition with
+        the same budget."""
         budget = np.asarray(budget, dtype=float)
         if budget.shape != (self.n,) or not np.all(budget > 0):
             raise ModelError("transition.budget", budget, f"must be {self.n} values > 0")
         self._pending = (budget.copy(), non_negative("transition.min_duration", min_duration))
+        self._swing = None if swing_speed is None else (
+            self._pending, positive("transition.swing_speed", swing_speed) * self.dt)
 
     @property
     def transition_active(self) -> bool:
@@ -143,6 +153,7 @@ class LoadFrameCommandGenerator:
         self.filter.reset(np.asarray(lengths, dtype=float)[:, None] * self._directions)
         self._last = self.filter.value
         self._pending, self._elapsed = None, np.inf
+        self._swing, self._raw = None, None
 
     def points(self, position: np.ndarray, rotation: np.ndarray, yaw: float,
                vectors: np.ndarray) -> np.ndarray:
@@ -173,6 +184,18 @@ class LoadFrameCommandGenerator:
                                         local / np.where(taut, mags, 1.0)[:, None],
                                         self._directions)
         raw = self.rope_vectors(yaw, forces, lengths)
+        if self._pending is None and self._swing is not None and swung(raw, self._raw,
+                                                                       self._swing[1]):
+            # a rope taut again in another direction: a new transition carries the swing
+            self._pending = self._swing[0]
+            local = forces @ head
+            mags = np.sqrt(np.einsum("ij,ij->i", local, local))
+            taut = mags > max(self.slack_force, 1e-12)
+            self._directions = np.where(taut[:, None],
+                                        local / np.where(taut, mags, 1.0)[:, None],
+                                        self._directions)
+            raw = self.rope_vectors(yaw, forces, lengths)
+        self._raw = raw
         if self._pending is not None:
             budget, shortest = self._pending
             self._pending = None

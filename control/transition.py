@@ -71,6 +71,16 @@ def transition_durations(distance: np.ndarray, budget: np.ndarray | float,
     return np.maximum(np.sqrt(PEAK_ACCELERATION * distance / budget), min_duration)
 
 
+def swung(raw: np.ndarray, previous: np.ndarray | None, limit: float) -> bool:
+    """Whether some raw anchor ``(n, 3)`` moved more than ``limit`` (m) since the previous
+    sample's ``previous`` ``(n, 3)`` (``None``: no previous sample): a rope that comes back
+    taut in a new direction, which would otherwise step the reference across the sky."""
+    if previous is None:
+        return False
+    gap = raw - previous
+    return bool(np.einsum("ij,ij->i", gap, gap).max() > limit * limit)
+
+
 def blend(start: np.ndarray, value: np.ndarray, rate: np.ndarray, acceleration: np.ndarray,
           elapsed: float, durations: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The blended reference ``r0 + s (a - r0)`` and its two time derivatives.
@@ -137,5 +147,5 @@ def hanging_attitude(attitude: np.ndarray, rate: np.ndarray, reference_attitude:
     return att, rat, acc
 
 
-__all__ = ["PEAK_ACCELERATION", "blend", "hanging_attitude", "min_jerk",
+__all__ = ["PEAK_ACCELERATION", "blend", "hanging_attitude", "min_jerk", "swung",
            "transition_durations"]

@@ -53,7 +53,10 @@ TUMBLING = pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarnin
 @pytest.mark.parametrize("allocator", ["sqp", "qp:backend=daqp"])
 def test_after_detection_the_failed_rope_gets_exactly_zero_and_10_holds_among_survivors(
         allocator):
-    ts = simulate(_cut(SHORT, 0.5, 0.1), allocator).timeseries
+    # the exact program's redistribution: without the survivors' carrier cones, which make
+    # some of these wrenches out of reach (degraded) on purpose
+    ts = simulate(_cut(SHORT, 0.5, 0.1, **{"failure_response.carrier": False}),
+                  allocator).timeseries
     dt = float(ts.t[1] - ts.t[0])
     cut = ts.t >= 0.5 - 1e-9
     detected = ts.t >= 0.6 + dt / 2
@@ -69,6 +72,39 @@ def test_after_detection_the_failed_rope_gets_exactly_zero_and_10_holds_among_su
     assert found.sum() >= 0.9 * detected.sum()
     assert ts.loc[found, "alloc_equality"].max() < 1e-6  # (10) with the survivors alone
     assert ts.loc[detected, ["F2", "F3", "F4"]].sum(axis=1).min() > 29.0  # they carry m g
+
+
+@TUMBLING
+@pytest.mark.parametrize("allocator", ["sqp", "socp:cone=linearized", "qp:backend=daqp"])
+def test_after_detection_every_survivor_force_lies_in_its_carrier_cone(allocator):
+    """The default response's carrier cone: from detection on, the static tilt each survivor
+    needs to hold its allocated force, atan(|F_h| / (m_q g + F_z)), stays within
+    failure_response.carrier_tilt; the failed agent's reference parks further out."""
+    scenario = _cut(SHORT, 0.5, 0.0)
+    ts = simulate(scenario, allocator).timeseries
+    lift = scenario.quad.mass * 9.81
+    detected = ts.t >= 0.5 - 1e-9
+    tilts = []
+    for i in (2, 3, 4):
+        f = ts.loc[detected, [f"F{i}_x", f"F{i}_y", f"F{i}_z"]].to_numpy()
+        tilts.append(np.arctan2(np.hypot(f[:, 0], f[:, 1]), lift + f[:, 2]))
+    assert np.max(tilts) <= scenario.failure_response.carrier_tilt + 1e-6
+
+
+def test_after_detection_a_cut_agent_parks_beyond_its_rope_length_and_none_keeps_it():
+    """failure_response.park: the cut agent's reference moves park_distance further out on a
+    smooth path (it leaves the space the survivors' ropes sweep); with park off it stays."""
+    base = _cut(Scenario.paper().with_values({"simulation.duration": 4.0}), 0.5, 0.0)
+
+    def reach(scenario: Scenario) -> np.ndarray:
+        ts = simulate(scenario, "sqp").timeseries
+        ref = ts[["q1_ref_x", "q1_ref_y", "q1_ref_z"]].to_numpy()
+        load = ts[["load_x", "load_y", "load_z"]].to_numpy()
+        return np.linalg.norm(ref - load, axis=1)
+
+    parked, kept = reach(base), reach(base.with_values({"failure_response.park": False}))
+    assert parked[-1] > kept[-1] + 2.0
+    assert np.abs(np.diff(parked)).max() < 0.2  # no jump: at most 10 m/s at 50 Hz
 
 
 def test_an_infeasible_redistribution_is_a_status_and_the_loop_flies_on_its_best_forces():

@@ -222,3 +222,37 @@ def test_the_survivability_map_shows_how_much_of_the_wrench_the_prioritised_answ
     assert (flown.force_residual[degraded] >= 0.0).all()
     assert bare.force_achieved[~bare.feasible].isna().all()
     assert (bare.status[degraded] == "infeasible").all()
+
+
+def test_a_rope_taut_again_in_another_direction_restarts_the_transition_at_the_swing_speed():
+    """After a failure transition with a swing speed, a slack rope that comes back taut in
+    another direction (its anchor steps ~20 m) is flown on a new minimum-jerk path within the
+    budget; without the swing speed the filter alone takes the step."""
+    dt, budget = 0.02, 2.0
+    lengths = np.full(4, 20.0)
+    taut = np.tile([0.0, 0.0, 8.0], (4, 1))
+    slack = taut.copy()
+    slack[2] = [0.0, 0.0, 1e-4]  # rope 3 goes slack (keeps its direction) ...
+    swung = taut.copy()
+    swung[2] = [8.0, 0.0, 1.0]  # ... and comes back pulling nearly horizontally
+    peaks = {}
+    for speed in (None, 5.0):
+        gen = LoadFrameCommandGenerator(TIE, FilterSpec(8.0, 1.0), dt)
+        gen.reset(0.0, taut, lengths)
+        zero = np.zeros(3)
+        previous, peak, jump = None, 0.0, 0.0
+        for k in range(600):
+            forces = taut if k < 5 else (slack if k < 100 else swung)
+            if k == 5:
+                gen.begin_transition(np.full(4, budget), 0.0, speed)
+            ref, _ = gen.update(zero, zero, np.eye(3), 0.0, zero, zero, 0.0, zero, forces,
+                                lengths)
+            if k >= 100:
+                peak = max(peak, float(np.linalg.norm(ref.acceleration, axis=1).max()))
+                if previous is not None:
+                    jump = max(jump, float(np.abs(ref.value - previous).max()))
+            previous = ref.value
+        peaks[speed] = (peak, jump)
+    assert peaks[5.0][0] <= budget * 1.05
+    assert peaks[None][0] > 20 * budget  # the filter alone: ~w^2 D
+    assert peaks[5.0][1] < peaks[None][1]

@@ -24,6 +24,7 @@ detection delay.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -128,8 +129,14 @@ class ClosedLoop:
     solver: Allocator | None = None
     failures: FailureSchedule | None = None
     _problem: AllocationProblem | None = None
+    _carried: AllocationProblem | None = None
+    """The run's problem with the survivors' carrier cone (``failure_response.carrier``),
+    used once a failure is detected; ``None`` when the part is off."""
     _held: np.ndarray | None = None
     _counted: np.ndarray | None = None
+    _parked: np.ndarray | None = None
+    """Extra rope length (m) ``(n,)`` of the failed agents' references once detected
+    (``failure_response.park``), or ``None``."""
 
     @classmethod
     def build(cls, scenario: Scenario, solver: Allocator | None = None) -> ClosedLoop:
@@ -203,6 +210,13 @@ class ClosedLoop:
                                           a.sphere_height, a.sphere_radius,
                                           s.rope_force_bound(), active, a.tie_break,
                                           s.allocation_priority())
+        response = s.failure_response
+        self._carried, self._parked = None, None
+        if response.uses("carrier") and s.failures:
+            q = self.quad_model
+            self._carried = dataclasses.replace(self._problem,
+                                                carrier_tilt=response.carrier_tilt,
+                                                carrier_lift=q.mass * q.gravity)
         result = self.solver.solve(self._problem)
         if not result.usable:  # found, or degraded when the scenario asks for a priority
             raise ScenarioError("scenario", s.name, "the first sample's wrench has no "
@@ -253,9 +267,12 @@ class ClosedLoop:
         if not changed:
             return
         response = self.scenario.failure_response
+        if response.uses("park"):
+            self._parked = np.where(active, 0.0, response.park_distance)
         if response.uses("transition"):
             self.generator.begin_transition(transition_budget(self, forces),
-                                            response.transition_min_duration)
+                                            response.transition_min_duration,
+                                            response.swing_speed)
         if response.uses("envelope"):
             self.quad_controller.limit_tilt_rate()
 
@@ -287,7 +304,10 @@ class ClosedLoop:
         force lag). Returns ``(allocation, forces, R (3, 3), active (n,) or None)``."""
         rot = rotation(x[3:6])
         active = self.failures.active(t)
-        problem = self._problem.updated(rot, cmd.force, cmd.torque, active)
+        base = self._problem
+        if self._carried is not None and active is not None and not active.all():
+            base = self._carried  # a failure was detected: the survivors' carrier cones
+        problem = base.updated(rot, cmd.force, cmd.torque, active)
         result = self.solver.solve(problem)
         # found, or degraded: this sample's own answer; else the allocator's own fallback
         forces = result.forces if result.usable else self.solver.fallback(problem)
@@ -304,6 +324,8 @@ class ClosedLoop:
         with each rope's length for its force (its rest length plus the stretch)."""
         lengths = self.rest_length + self.compliance * np.sqrt(
             np.einsum("ij,ij->i", forces, forces))
+        if self._parked is not None:  # failed agents clear the survivors' space
+            lengths = lengths + self._parked
         return self.generator.sample(x[:12], rot, cmd.v_position, cmd.v_attitude, forces,
                                      lengths)
 

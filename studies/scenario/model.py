@@ -284,6 +284,29 @@ class FailureResponseSection(Section):
     tilt_margin: float = param(
         0.05, min=0.0, why="rad; not given: the envelope commands max_tilt - 0.05, room for the "
                            "attitude loop's overshoot (~10 %) so the vehicle stays within max_tilt")
+    swing_speed: float = param(
+        5.0, above=0.0,
+        why="m/s; not given: after detection a survivor's anchor that moves faster (0.1 m per "
+            "50 Hz sample; the paper's helix moves the anchors at about 1 m/s) starts a new "
+            "transition: a slack rope taut again in another direction steps it 20 m")
+    park: bool = param(
+        True, why="after detection a failed agent's reference moves park_distance further out "
+                  "along its rope's last direction: a carrier whose rope was cut leaves the "
+                  "space the survivors' ropes sweep instead of hovering where they swing")
+    park_distance: float = param(
+        8.0, above=0.0,
+        why="m; not given: 8 m beyond the rope length keeps the parked vehicle >= 3.5 m from "
+            "every survivor on the paper's 20 m ropes (its tie points are <= 4.5 m apart)")
+    carrier: bool = param(
+        True, why="after detection the allocation keeps each survivor's rope force inside its "
+                  "carrier cone: the static tilt atan(|F_h| / (m_q g + F_z)) that holds it "
+                  "within carrier_tilt (allocation's carrier_tilt; a force no vehicle holds "
+                  "upright inside the envelope is never asked)")
+    carrier_tilt: float = param(
+        0.45, above=0.0, max=1.5,
+        why="rad; not given: the envelope's commanded tilt (max_tilt - tilt_margin = 0.55) "
+            "less 0.1 rad for the survivor's own acceleration (the transition, the position "
+            "loop)")
     hang: bool = param(
         False, why="after detection the load's roll and pitch are free to hang (only damped), "
                   "its position and yaw tracked. Off by default: with the paper layout and "
