@@ -135,6 +135,10 @@ class ClosedLoop:
     _held: np.ndarray | None = None
     _counted: np.ndarray | None = None
     _parked: np.ndarray | None = None
+    _tied: np.ndarray | None = None
+    """``(n,)`` bool: agents whose failure leaves them tied to the load by an elastic rope
+    (motor loss), whose measured pull the allocation subtracts after detection
+    (``failure_response.dead_weight``); ``None`` when there are none or the part is off."""
     """Extra rope length (m) ``(n,)`` of the failed agents' references once detected
     (``failure_response.park``), or ``None``."""
 
@@ -211,7 +215,14 @@ class ClosedLoop:
                                           s.rope_force_bound(), active, a.tie_break,
                                           s.allocation_priority())
         response = s.failure_response
-        self._carried, self._parked = None, None
+        self._carried, self._parked, self._tied = None, None, None
+        if response.uses("dead_weight") and s.rope.model == "elastic":
+            tied = np.zeros(s.n, dtype=bool)
+            for event in s.failures:
+                tied[event.agent] = event.kind == "motor_loss"
+            cut = {e.agent for e in s.failures if e.kind == "rope_cut"}
+            tied[list(cut)] = False
+            self._tied = tied if tied.any() else None
         if response.uses("carrier") and s.failures:
             q = self.quad_model
             self._carried = dataclasses.replace(self._problem,
@@ -307,7 +318,15 @@ class ClosedLoop:
         base = self._problem
         if self._carried is not None and active is not None and not active.all():
             base = self._carried  # a failure was detected: the survivors' carrier cones
-        problem = base.updated(rot, cmd.force, cmd.torque, active)
+        force, torque = cmd.force, cmd.torque
+        if self._tied is not None and active is not None and not active.all():
+            # a failed carrier still tied to the load (its motors stopped, its elastic rope
+            # intact) pulls on it: the survivors allocate the rest of the wrench
+            pull = self.plant.forces(t, x, np.zeros((self.scenario.n, 3)))
+            pull = pull * (~active & self._tied)[:, None]
+            force = force - pull.sum(axis=0)
+            torque = torque - cross_rows(self.tie_points @ rot.T, pull).sum(axis=0)
+        problem = base.updated(rot, force, torque, active)
         result = self.solver.solve(problem)
         # found, or degraded: this sample's own answer; else the allocator's own fallback
         forces = result.forces if result.usable else self.solver.fallback(problem)

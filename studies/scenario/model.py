@@ -297,6 +297,10 @@ class FailureResponseSection(Section):
         8.0, above=0.0,
         why="m; not given: 8 m beyond the rope length keeps the parked vehicle >= 3.5 m from "
             "every survivor on the paper's 20 m ropes (its tie points are <= 4.5 m apart)")
+    dead_weight: bool = param(
+        True, why="after detection the measured pull of a failed carrier still tied to the "
+                  "load (motor loss on elastic ropes: it hangs from the load) is subtracted "
+                  "from the wrench the survivors allocate, force and torque at its tie point")
     carrier: bool = param(
         True, why="after detection the allocation keeps each survivor's rope force inside its "
                   "carrier cone: the static tilt atan(|F_h| / (m_q g + F_z)) that holds it "
