@@ -12,8 +12,10 @@ plots/     matplotlib figures drawn from saved tables
 cli/       the ``squadlift`` command, one module per subcommand
 ========== =================================================================================
 
-``errors`` (``ScenarioError``, ``DivergenceError``) and ``files`` (atomic writes) are shared
-by all of them. The most used names are re-exported here, imported on first use::
+``errors`` (``ScenarioError``, ``DivergenceError``), ``files`` (atomic writes) and
+``location`` (a local path or any fsspec URL) are shared by all of them; ``dataset``
+(``read_study``) reads a whole study's time series as one table. The most used names are
+re-exported here, imported on first use::
 
     from studies import Scenario, simulate
 """
@@ -30,6 +32,7 @@ _EXPORTS = {
     "compare": "studies.loop",
     "run_sweep": "studies.batch",
     "run_failure_study": "studies.failure",
+    "read_study": "studies.dataset",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -12,8 +12,10 @@ what it raised, or ``None``). Leaving the ``with`` block by an exception (Ctrl-C
 - ``DaskExecutor("local", jobs)``: a ``LocalCluster`` of ``jobs`` worker processes with one
   thread each (no dashboard), started with SIGINT ignored so that Ctrl-C is the parent's
   alone (a Ctrl-C during those seconds of start-up is lost); ``DaskExecutor(address)``: a
-  ``Client`` connected to a running scheduler (its workers must import squadlift and see
-  the output folder); an existing ``distributed.Client`` is used as it is and left open.
+  ``Client`` connected to a running scheduler (its workers must import squadlift and reach
+  the output: the same disk, or an object store URL such as ``s3://bucket/study``, which
+  every worker writes to directly); an existing ``distributed.Client`` is used as it is and
+  left open.
 """
 
 from __future__ import annotations
