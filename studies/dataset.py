@@ -256,9 +256,9 @@ def _series_files(runs: Location) -> dict[str, str]:
     """``{run_id: path of its time series}`` (Parquet before CSV), from one listing."""
     found: dict[str, str] = {}
     for fmt in ("csv", "parquet"):  # Parquet last: it wins
-        for path in runs.glob(f"*/timeseries.{fmt}"):
-            if path.size() > 0:
-                found[posixpath.basename(posixpath.dirname(path.path))] = path.path
+        for path, size in sorted(runs.glob_sizes(f"*/timeseries.{fmt}").items()):
+            if size > 0:
+                found[posixpath.basename(posixpath.dirname(path))] = path
     return found
 
 

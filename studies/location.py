@@ -196,6 +196,13 @@ class Location:
         found = self.fs.glob(posixpath.join(self.path, pattern))
         return [Location(self.fs, p) for p in sorted(found)]
 
+    def glob_sizes(self, pattern: str) -> dict[str, int]:
+        """``{path: size in bytes}`` of the files under this folder matching ``pattern``,
+        from one listing (no request per file on an object store)."""
+        found = self.fs.glob(posixpath.join(self.path, pattern), detail=True)
+        return {self.fs._strip_protocol(path): int(info.get("size") or 0)
+                for path, info in found.items() if info.get("type", "file") == "file"}
+
     def invalidate(self) -> None:
         """Forget what the filesystem cached of this folder (object stores cache listings)."""
         invalidate = getattr(self.fs, "invalidate_cache", None)

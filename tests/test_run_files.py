@@ -30,8 +30,7 @@ def test_a_saved_run_is_parquet_by_default_and_loads_back_exactly(result, tmp_pa
     assert names == {"timeseries.parquet", "adaptive_weights.parquet", "summary.json",
                      "scenario.toml"}
     back = SimulationResult.load(folder)
-    pdt.assert_frame_equal(back.timeseries, result.timeseries, check_dtype=False,
-                           check_exact=True)
+    pdt.assert_frame_equal(back.timeseries, result.timeseries, check_exact=True)
     assert list(back.timeseries.columns) == list(result.timeseries.columns)
     np.testing.assert_array_equal(back.weights, result.weights)
     assert back.summary["load_pos_rms"] == result.summary["load_pos_rms"]

@@ -70,12 +70,15 @@ def frame_bytes(frame: pd.DataFrame, fmt: str) -> bytes:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.Table.from_pandas(frame, preserve_index=False)
+    # no pandas metadata and no stored arrow schema: the parquet types alone give back the
+    # same dtypes (float64, int8, int32, bool, str), and the footer a study reader parses
+    # once per run shrinks from about 80 kB to 20 kB
+    table = pa.Table.from_pandas(frame, preserve_index=False).replace_schema_metadata(None)
     floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
     buffer = io.BytesIO()
     pq.write_table(table, buffer, compression=COMPRESSION,
                    compression_level=COMPRESSION_LEVEL, use_dictionary=False,
-                   use_byte_stream_split=floats or False)
+                   use_byte_stream_split=floats or False, store_schema=False)
     return buffer.getvalue()
 
 
