@@ -124,18 +124,31 @@ def test_paper_reproduction_runs_and_writes(tmp_path, kernel):
 def test_compare_allocators_runs_and_writes(tmp_path, kernel):
     out = tmp_path / "02"
     nb = _execute("02_compare_allocators", tmp_path, kernel, duration=2.5,
-                  allocators=["sqp", "qp:backend=daqp"], resolve_every=10, out=str(out))
+                  allocators=["sqp", "qp:backend=daqp", "smooth"], resolve_every=10,
+                  plugin_sweep_amplitudes=[1.0, 3.0], plugin_sweep_duration=0.4,
+                  plugin_failure_time=0.3, plugin_failure_duration=0.6, jobs=1, out=str(out))
     _assert_files(out, ["scenario.toml", "comparison.csv", "compare_rope_forces.png",
                         "compare_tracking.png", "compare_solve_times.png",
                         "objective_vs_solve_time.png", "same_problems.csv",
-                        "same_problems_objective.png"])
+                        "same_problems_objective.png", "plugin_checks.csv",
+                        "force_changes.csv", "plugin_sweep.png", "plugin_failure.csv"])
     table = pd.read_csv(out / "comparison.csv")
-    assert list(table.allocator) == ["sqp", "qp:backend=daqp,faces=8"]
+    assert list(table.allocator) == ["sqp", "qp:backend=daqp,faces=8", "smooth"]
     assert table.completed.all()
-    assert len(list((out / "runs").glob("*/timeseries.parquet"))) == 2
+    assert len(list((out / "runs").glob("*/timeseries.parquet"))) == 3
     same = pd.read_csv(out / "same_problems.csv")
     assert len(same) == 13  # samples 0, 10, ..., 120 of the 125
-    assert _images(nb) == 5
+    assert "smooth" in same.columns
+    # the example plug-in: its checklist passes, and it ran in the sweep and failure study
+    checks = pd.read_csv(out / "plugin_checks.csv")
+    assert checks.passed.all() and len(checks) == 8
+    assert list(pd.read_csv(out / "force_changes.csv").allocator) == list(table.allocator)
+    sweep = pd.read_csv(out / "plugin_sweep" / "summary.csv")
+    assert len(sweep) == 6 and (sweep.status == "ok").all()
+    assert {"smooth", "smooth:weight=0.5"} <= set(sweep.allocator_label)
+    failure = pd.read_csv(out / "plugin_failure.csv")
+    assert list(failure.allocator_label) == ["sqp", "smooth"]
+    assert _images(nb) == 6
 
 
 @pytest.mark.slow

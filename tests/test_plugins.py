@@ -146,3 +146,16 @@ def test_a_plugin_flies_in_the_closed_loop_from_the_cli(plugins, capsys, tmp_pat
     assert code == 0, err
     table = (out / "comparison.csv").read_text()
     assert "minforce" in table and "minforce" in text
+
+
+def test_the_example_sweep_names_the_installed_example_plugin_both_ways():
+    """``tasks.py`` installs ``examples/smooth-allocator``; its sweep resolves both names."""
+    from pathlib import Path
+
+    from studies.batch.spec import SweepSpec
+
+    spec = SweepSpec.from_toml(Path(__file__).resolve().parent.parent / "examples"
+                               / "smooth_sweep.toml")
+    labels = {task.allocator_label for task in spec.runs()}
+    assert labels == {"socp:cone=linearized,backend=clarabel", "smooth",
+                      "squadlift_smooth:SmoothAllocator:weight=0.5"}
