@@ -81,6 +81,12 @@ class Location:
         return "file" in _protocols(self.fs) or "local" in _protocols(self.fs)
 
     @property
+    def in_process(self) -> bool:
+        """Whether the filesystem lives in this process only (``memory://``): other
+        processes, a pool's or a Dask cluster's, cannot see what is written there."""
+        return "memory" in _protocols(self.fs)
+
+    @property
     def local_path(self) -> Path | None:
         """The local path, or ``None`` on any other filesystem."""
         return Path(self.path) if self.is_local else None

@@ -144,3 +144,12 @@ def test_a_failure_study_in_an_fsspec_store_resumes_and_reads_back_from_it():
         assert fs.glob("/squadlift-dataset/failure/runs/*/failure.json")
     finally:
         fsspec.filesystem("memory").rm("/squadlift-dataset", recursive=True)
+
+
+def test_a_memory_store_is_refused_for_workers_that_cannot_see_it(tmp_path):
+    spec = SweepSpec.from_toml(SWEEP)
+    with pytest.raises(ScenarioError, match="out.*memory.*2 local processes"):
+        run_sweep(spec, "memory://squadlift-dataset/pool", jobs=2, progress=False)
+    import fsspec
+
+    assert not fsspec.filesystem("memory").exists("/squadlift-dataset/pool")

@@ -31,6 +31,7 @@ from typing import Any
 
 import pandas as pd
 
+from ..errors import ScenarioError
 from .manifest import build_manifest, now
 from .spec import MAX_RUNS, RunTask, check_size  # noqa: F401  (re-exported)
 from .store import FolderStore
@@ -108,10 +109,17 @@ def run_batch(batch: Batch, store: FolderStore, executor: Any, *, force: bool = 
     Raises
     ------
     ScenarioError
-        when another batch holds the folder.
+        when another batch holds the folder, or the folder is ``memory://`` (one process's
+        memory) and the executor runs elsewhere.
     KeyboardInterrupt
         after the finished runs are saved (Ctrl-C).
     """
+    from .executors import SerialExecutor
+
+    if store.root.in_process and not isinstance(executor, SerialExecutor):
+        raise ScenarioError("out", str(store.root), "lives in this process's memory, which "
+                            f"{executor.description} cannot reach: use jobs=1 (serial) or "
+                            "a shared location (a folder, s3://...)")
     tasks = list(batch.tasks)
     with store.lock():
         rows: dict[str, dict[str, Any]] = {}
