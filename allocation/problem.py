@@ -30,52 +30,23 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-from numba import njit
 
 from .errors import AllocationError
 from .priority_settings import check_priority
+from .problem_geometry import (
+    _ILL_POSED,
+    _NOT_FINITE,
+    _NOT_ROTATION,
+    _geometry,
+    cross_rows,
+)
+from .problem_inputs import _array, _bounds, _mask, _scalar
+from .violations import Violations, _max0, batch_violations
 
 E3 = np.array([0.0, 0.0, 1.0])
 _EYE = np.eye(3)
 SLACK_FORCE = 1e-9
 """Newtons under which a rope counts as slack where a direction is needed."""
-
-
-@dataclass(frozen=True)
-class Violations:
-    """How far a set of forces is from satisfying the ORIGINAL problem; all ``>= 0``.
-
-    - ``equality``: max abs residual of (10) over its six rows (N for force, N m for torque);
-    - ``sphere``: max over ropes of the perpendicular miss of (12), in NEWTONS:
-      ``max(0, (r / |a_i|) |F_i| - |a_i/|a_i| x F_i|)``. It is zero exactly when (12) holds
-      and scales with the force, so a slack rope never counts as a violation;
-    - ``upward``: max over ropes of ``max(0, -F_iz)`` (13), N;
-    - ``bound``: max over ropes of ``max(0, |F_i| - max_force_i)``, N;
-    - ``inactive``: max force magnitude on a rope out of service, N.
-    """
-
-    equality: float
-    sphere: float
-    upward: float
-    bound: float
-    inactive: float
-
-    @property
-    def inequality(self) -> float:
-        """Largest violation of (12), (13), the bound and the inactive mask."""
-        return max(self.sphere, self.upward, self.bound, self.inactive)
-
-    def within(self, equality_tol: float, inequality_tol: float) -> bool:
-        return self.equality <= equality_tol and self.inequality <= inequality_tol
-
-    def as_dict(self) -> dict[str, float]:
-        return {
-            "equality": self.equality,
-            "sphere": self.sphere,
-            "upward": self.upward,
-            "bound": self.bound,
-            "inactive": self.inactive,
-        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -408,150 +379,6 @@ class AllocationProblem:
         return arr
 
 
-_OK, _NOT_FINITE, _NOT_ROTATION, _ILL_POSED = 0, 1, 2, 3
-
-
-@njit(cache=True)
-def _geometry(tie, rot, force, torque, r_o, radius, arms, axes, norms, slack, wrench):
-    """The checks and derived arrays of ``AllocationProblem.updated``: ``wrench = (f, tau)``,
-    ``arms = R p_i``, ``axes = a_i = R p_i - r_o e3``, ``norms = |a_i|``, ``slack = |a_i|^2 -
-    r^2`` (11)-(12). Returns ``(code, index)``: ``_NOT_FINITE``, ``_NOT_ROTATION`` (R^T R = I
-    and det R = +1 to 1e-6), ``_ILL_POSED`` with the first tie point inside the sphere, or
-    ``_OK``."""
-    total = 0.0
-    for r in range(3):
-        wrench[r] = force[r]
-        wrench[3 + r] = torque[r]
-        total += force[r] + torque[r] + rot[r, 0] + rot[r, 1] + rot[r, 2]
-    if not math.isfinite(total):
-        return _NOT_FINITE, -1
-    worst = 0.0
-    for a in range(3):
-        for b in range(a, 3):
-            dot = rot[0, a] * rot[0, b] + rot[1, a] * rot[1, b] + rot[2, a] * rot[2, b]
-            worst = max(worst, abs(dot - (1.0 if a == b else 0.0)))
-    det = (rot[0, 0] * (rot[1, 1] * rot[2, 2] - rot[1, 2] * rot[2, 1])
-           - rot[0, 1] * (rot[1, 0] * rot[2, 2] - rot[1, 2] * rot[2, 0])
-           + rot[0, 2] * (rot[1, 0] * rot[2, 1] - rot[1, 1] * rot[2, 0]))
-    if not worst <= 1e-6 or det <= 0.0:
-        return _NOT_ROTATION, -1
-    bad = -1
-    for i in range(tie.shape[0]):
-        sq = 0.0
-        for r in range(3):
-            arm = rot[r, 0] * tie[i, 0] + rot[r, 1] * tie[i, 1] + rot[r, 2] * tie[i, 2]
-            arms[i, r] = arm
-            axis = arm - r_o if r == 2 else arm
-            axes[i, r] = axis
-            sq += axis * axis
-        norms[i] = math.sqrt(sq)
-        slack[i] = sq - radius * radius
-        if slack[i] <= 0.0 and bad < 0:
-            bad = i
-    if bad >= 0:
-        return _ILL_POSED, bad
-    return _OK, -1
-
-
-def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of ``(n, 3)`` arrays (``np.cross`` costs ~15 us on small ones)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    out[..., 0] = ay * bz - az * by
-    out[..., 1] = az * bx - ax * bz
-    out[..., 2] = ax * by - ay * bx
-    return out
-
-
-def _array(name: str, value: object, ndim: int) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise AllocationError(name, value, "is not numeric") from exc
-    if arr.ndim != ndim:
-        raise AllocationError(name, value, f"has {arr.ndim} dimensions, expected {ndim}")
-    # one reduction in the common case; the exact test only when the sum is not finite
-    if not math.isfinite(float(arr.sum())) and not np.all(np.isfinite(arr)):
-        raise AllocationError(name, value, "contains NaN or infinity")
-    return arr
-
-
-def _scalar(name: str, value: object) -> float:
-    if isinstance(value, bool):
-        raise AllocationError(name, value, "must be a number, not a bool")
-    if isinstance(value, str | bytes):
-        raise AllocationError(name, value, "must be a number, not a string")
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise AllocationError(name, value, "is not a number") from exc
-    if not np.isfinite(number):
-        raise AllocationError(name, value, "must be finite")
-    return number
-
-
-def _bounds(max_force: object, n: int) -> np.ndarray:
-    if max_force is None:
-        return np.full(n, np.inf)
-    try:
-        arr = np.array(max_force, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise AllocationError("max_force", max_force, "is not numeric") from exc
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise AllocationError("max_force", max_force, f"has shape {arr.shape}, "
-                              f"expected a scalar or ({n},)")
-    if np.any(np.isnan(arr)) or np.any(arr <= 0):
-        raise AllocationError("max_force", max_force, "must be > 0 (inf allowed) for every rope")
-    return arr
-
-
-def _mask(active: object, n: int) -> np.ndarray:
-    if active is None:
-        return np.ones(n, dtype=bool)
-    arr = np.asarray(active)
-    if arr.shape != (n,) or arr.dtype != bool:
-        raise AllocationError("active", active, f"must be a boolean array of shape ({n},)")
-    return arr.copy()
-
-
-def _max0(values: np.ndarray) -> float:
-    return float(max(0.0, values.max())) if values.size else 0.0
-
-
-def batch_violations(tie_points: np.ndarray, rotations: np.ndarray, forces: np.ndarray,
-                     wrenches: np.ndarray, sphere_height: float, sphere_radius: float,
-                     active: np.ndarray | None = None,
-                     max_force: float | np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """``AllocationProblem.violations`` for ``k`` samples at once (e.g. a logged run).
-
-    ``tie_points`` ``(n, 3)``, ``rotations`` ``(k, 3, 3)``, ``forces`` ``(k, n, 3)``,
-    ``wrenches`` ``(k, 6)``, ``active`` ``(k, n)`` bool. Returns ``{"equality", "sphere",
-    "upward", "bound", "inactive"}``, each ``(k,)``, with the meanings of ``Violations``.
-    """
-    tie = np.asarray(tie_points, dtype=float)
-    k, n = forces.shape[0], tie.shape[0]
-    mask = np.ones((k, n), dtype=bool) if active is None else np.asarray(active, dtype=bool)
-    bounds = _bounds(max_force, n)
-    arms = np.einsum("kij,nj->kni", rotations, tie)  # R p_i (k, n, 3)
-    axes = arms.copy()
-    axes[..., 2] -= sphere_height
-    norms = np.linalg.norm(axes, axis=2)
-    mags = np.linalg.norm(forces, axis=2)
-    residual = np.concatenate([forces.sum(axis=1) - wrenches[:, :3],
-                               cross_rows(arms, forces).sum(axis=1) - wrenches[:, 3:]], axis=1)
-    perp = np.linalg.norm(cross_rows(axes / norms[..., None], forces), axis=2)
-    miss = sphere_radius / norms * mags - perp
-
-    def worst(values: np.ndarray, where: np.ndarray) -> np.ndarray:
-        return np.maximum(np.where(where, values, 0.0).max(axis=1, initial=0.0), 0.0)
-
-    return {
-        "equality": np.abs(residual).max(axis=1),
-        "sphere": worst(miss, mask),
-        "upward": worst(-forces[..., 2], mask),
-        "bound": worst(mags - bounds, mask),
-        "inactive": worst(mags, ~mask),
-    }
+# ``cross_rows`` and ``batch_violations`` were defined here; importable from here still
+__all__ = ["E3", "SLACK_FORCE", "AllocationProblem", "Violations", "batch_violations",
+           "cross_rows"]
