@@ -1,11 +1,13 @@
 """The scenario: every parameter of a simulation in one validated tree of frozen sections.
 
-========================= ===================================================================
-``studies.scenario.model``        ``Scenario`` and its sections (load, quad, rope, ...)
+================================= ===========================================================
+``studies.scenario.model``        ``Scenario`` and its sections (allocation, control, ...)
+``studies.scenario.physical``     the physical sections (load, quad, rope, trajectory, wind)
+``studies.scenario.checks``       run size, tie points outside the sphere
 ``studies.scenario.params``       the validated-section mechanism (``Section``, ``param``)
 ``studies.scenario.layouts``      tie-point layouts (``rectangle``, ``ellipse``)
 ``studies.scenario.assignments``  ``--set KEY=VALUE`` parsing
-========================= ===================================================================
+================================= ===========================================================
 """
 
 from .model import (
