@@ -1,40 +1,21 @@
 """The checks of the allocation problem's inputs: each raises ``AllocationError`` naming the
-field and the value."""
+field and the value (arrays and numbers through the shared ``squadlift.validation``)."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+
+from squadlift.validation import finite_array, finite_scalar
 
 from .errors import AllocationError
 
 
 def _array(name: str, value: object, ndim: int) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise AllocationError(name, value, "is not numeric") from exc
-    if arr.ndim != ndim:
-        raise AllocationError(name, value, f"has {arr.ndim} dimensions, expected {ndim}")
-    # one reduction in the common case; the exact test only when the sum is not finite
-    if not math.isfinite(float(arr.sum())) and not np.all(np.isfinite(arr)):
-        raise AllocationError(name, value, "contains NaN or infinity")
-    return arr
+    return finite_array(name, value, ndim, AllocationError, copy=True)
 
 
 def _scalar(name: str, value: object) -> float:
-    if isinstance(value, bool):
-        raise AllocationError(name, value, "must be a number, not a bool")
-    if isinstance(value, str | bytes):
-        raise AllocationError(name, value, "must be a number, not a string")
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise AllocationError(name, value, "is not a number") from exc
-    if not np.isfinite(number):
-        raise AllocationError(name, value, "must be finite")
-    return number
+    return finite_scalar(name, value, AllocationError, strings=False)
 
 
 def _bounds(max_force: object, n: int) -> np.ndarray:

@@ -1,23 +1,14 @@
-"""The errors of dynamics/: bad model input is a ``ModelError`` (a ``ValueError``)."""
+"""The errors of dynamics/: bad model input is a ``ModelError`` (a ``ValueError``, and the
+project's ``squadlift.errors.FieldError``)."""
 
 from __future__ import annotations
 
+from squadlift.errors import FieldError
 
-class ModelError(ValueError):
+
+class ModelError(FieldError):
     """A physical model got a bad parameter or state; the message names the field and value."""
-
-    def __init__(self, field: str, value: object, reason: str):
-        self.field = field
-        self.value = value
-        self.reason = reason
-        super().__init__(f"{field}={_short(value)}: {reason}")
 
 
 class GimbalLockError(ModelError):
     """The Euler-angle rate maps are singular (|cos theta| too small, NOTES section 2)."""
-
-
-def _short(value: object, limit: int = 120) -> str:
-    text = repr(value).replace("\n", " ")
-    text = " ".join(text.split())
-    return text if len(text) <= limit else text[: limit - 3] + "..."

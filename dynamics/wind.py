@@ -11,14 +11,13 @@ The printed (49) lacks the minus sign in the exponent (it would grow without bou
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from .errors import ModelError
-from .validation import finite_array
+from .validation import finite_array, finite_scalar
 
 __all__ = ["GaussianGust", "NoWind", "SteadyWind", "SumOfWinds", "Wind"]
 
@@ -33,15 +32,7 @@ class Wind(Protocol):
 
 
 def _time(t: object) -> float:
-    if isinstance(t, bool):
-        raise ModelError("t", t, "must be a number, not a bool")
-    try:
-        value = float(t)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise ModelError("t", t, "is not a number") from exc
-    if not math.isfinite(value):
-        raise ModelError("t", t, "must be finite")
-    return value
+    return finite_scalar("t", t)
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:

@@ -1,23 +1,17 @@
-"""The errors of studies/: ``ScenarioError`` for bad scenario or spec input (a ValueError),
-``DivergenceError`` when a simulation's state blows up (it carries what was computed)."""
+"""The errors of studies/: ``ScenarioError`` for bad scenario or spec input (a ValueError, and
+the project's ``squadlift.errors.FieldError``), ``DivergenceError`` when a simulation's state
+blows up (it carries what was computed)."""
 
 from __future__ import annotations
 
 from typing import Any
 
+from squadlift.errors import FieldError
 
-class ScenarioError(ValueError):
+
+class ScenarioError(FieldError):
     """A bad scenario, spec file or option; ``field`` is a dotted path such as
     ``rope.stiffness``."""
-
-    def __init__(self, field: str, value: object, reason: str):
-        self.field = field
-        self.value = value
-        self.reason = reason
-        text = " ".join(repr(value).split())
-        if len(text) > 120:
-            text = text[:117] + "..."
-        super().__init__(f"{field}={text}: {reason}")
 
 
 class DivergenceError(RuntimeError):

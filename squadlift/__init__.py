@@ -1,0 +1,14 @@
+"""squadlift: what every package of the project shares, and nothing else.
+
+======================== ==================================================================
+``squadlift.errors``     ``FieldError``: bad input naming the field, the value and the reason
+``squadlift.validation`` the input checks that raise it (finite arrays and numbers, > 0,
+                         >= 0, inertias, boolean masks), each with the caller's error class
+======================== ==================================================================
+
+Each package raises its own subclass of ``FieldError`` (``allocation.AllocationError``,
+``dynamics.errors.ModelError``, ``studies.errors.ScenarioError``), so ``except FieldError``
+catches bad input anywhere and ``except AllocationError`` only the allocator's. Depends on
+numpy only, so that ``allocation``, ``dynamics``, ``control`` and ``studies`` can all import
+it without a cycle.
+"""
