@@ -12,18 +12,17 @@ plots/     matplotlib figures drawn from saved tables
 cli/       the ``squadlift`` command, one module per subcommand
 ========== =================================================================================
 
-``errors`` (``ScenarioError``, ``DivergenceError``), ``files`` (atomic writes) and
-``location`` (a local path or any fsspec URL) are shared by all of them; ``dataset``
-(``read_study``) reads a whole study's time series as one table. The most used names are
-re-exported here, imported on first use::
+``errors`` (``ScenarioError``, ``DivergenceError``), ``files`` (atomic writes), ``exports``
+(the subpackages' lazy re-exports) and ``location`` (a local path or any fsspec URL) are
+shared by all of them; ``dataset`` (``read_study``) reads a whole study's time series as one
+table. The most used names are re-exported here, imported on first use::
 
     from studies import Scenario, simulate
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from .exports import lazy_exports
 
 _EXPORTS = {
     "Scenario": "studies.scenario",
@@ -35,10 +34,5 @@ _EXPORTS = {
     "read_study": "studies.dataset",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'studies' has no attribute {name!r}")
+# imported on first use, so that ``import`` of one module stays light
+__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)

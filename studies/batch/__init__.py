@@ -17,8 +17,7 @@
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from ..exports import lazy_exports
 
 _EXPORTS = {
     "run_sweep": ".sweep",
@@ -29,11 +28,5 @@ _EXPORTS = {
     "make_executor": ".executors",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    # imported on first use, so that ``import`` of one module stays light
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name], __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+# imported on first use, so that ``import`` of one module stays light
+__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -13,8 +13,7 @@
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from ..exports import lazy_exports
 
 _EXPORTS = {
     "FailureSpec": ".spec",
@@ -32,11 +31,5 @@ _EXPORTS = {
     "load_survivability": ".survivability_map",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    # imported on first use, so that ``import`` of one module stays light
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name], __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+# imported on first use, so that ``import`` of one module stays light
+__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)
