@@ -40,9 +40,8 @@ import itertools
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping, Sequence
-from pathlib import Path
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -62,14 +61,17 @@ from .distributions import (
 from .spec_base import (
     FOLDER_NAME,
     MAX_RUNS,
+    StudySpec,
     base_scenario,
     check_field,
     check_folder_name,
     check_size,
     check_str,
+    dotted_pairs,
     is_integer_field,
     lookup,
     read_spec,
+    with_section,
 )
 from .tasks import RunTask, metric_names, run_id
 
@@ -87,7 +89,7 @@ SEED_FIELD = "simulation.seed"
 
 
 @dataclasses.dataclass(frozen=True)
-class SweepSpec:
+class SweepSpec(StudySpec):
     """A sweep (see the module docstring). Mappings given for ``grid``, ``random`` and
     ``overrides`` are normalised to ``(field, ...)`` pairs and checked on construction."""
 
@@ -107,6 +109,11 @@ class SweepSpec:
     """The TOML table as read (for the manifest); empty when built in Python."""
     max_runs: int | None = None
     """The most runs the sweep may make (default ``MAX_RUNS``); checked before any value."""
+
+    KIND: ClassVar[str] = "sweep"
+    TOP_LEVEL: ClassVar[tuple[str, ...]] = TOP_LEVEL
+    LISTS: ClassVar[tuple[str, ...]] = ("allocators", "seeds", "metrics")
+    TABLES: ClassVar[tuple[str, ...]] = ("overrides", "grid", "random")
 
     def __post_init__(self) -> None:
         put = object.__setattr__
@@ -131,7 +138,7 @@ class SweepSpec:
         base = self.base
         for field, value in self.overrides:
             check_field("overrides", field, value, base)
-        base = _with(base, dict(self.overrides), "overrides")
+        base = with_section(base, dict(self.overrides), "overrides")
         seen = {f for f, _ in self.overrides}
         for section, fields in (("grid", [f for f, _ in self.grid]),
                                 ("random", [f for f, _ in self.random])):
@@ -169,45 +176,13 @@ class SweepSpec:
         if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
             raise ScenarioError("samples", samples, 'mode = "random" needs an integer >= 1')
 
-    # -- constructors -----------------------------------------------------------------------
+    # -- constructors (``StudySpec``) -------------------------------------------------------
     @classmethod
     def from_toml(cls, source: str | os.PathLike[str], max_runs: int | None = None
                   ) -> SweepSpec:
         """A spec file (a path; a scenario path in it is relative to the file) or TOML text
         (relative to the working directory); ``max_runs`` replaces the spec's own."""
-        data, folder, stem = read_spec(source, "sweep")
-        if max_runs is not None:
-            data = {**data, "max_runs": max_runs}
-        return cls.from_dict(data, folder, stem)
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any], folder: str | os.PathLike[str] = ".",
-                  default_name: str = "sweep") -> SweepSpec:
-        """From a parsed TOML table; a scenario path is relative to ``folder``."""
-        if not isinstance(data, Mapping):
-            raise ScenarioError("spec", data, "must be a table")
-        unknown = [key for key in data if key not in TOP_LEVEL]
-        if unknown:
-            raise ScenarioError(unknown[0], data[unknown[0]],
-                                f"unknown key; known keys: {', '.join(TOP_LEVEL)}")
-        kwargs: dict[str, Any] = {"base": base_scenario(data.get("scenario"), Path(folder)),
-                                  "source": dict(data),
-                                  "name": data.get("name", default_name)}
-        for key in ("description", "mode", "samples", "random_seed", "max_runs"):
-            if key in data:
-                kwargs[key] = data[key]
-        for key in ("allocators", "seeds", "metrics"):
-            if key in data:
-                value = data[key]
-                if not isinstance(value, list):
-                    raise ScenarioError(key, value, "must be a list")
-                kwargs[key] = tuple(value)
-        for key in ("overrides", "grid", "random"):
-            if key in data:
-                if not isinstance(data[key], Mapping):
-                    raise ScenarioError(key, data[key], "must be a table")
-                kwargs[key] = data[key]
-        return cls(**kwargs)
+        return super().from_toml(source, max_runs=max_runs)
 
     # -- the runs ---------------------------------------------------------------------------
     @property
@@ -238,7 +213,7 @@ class SweepSpec:
     def runs(self, version: str | None = None) -> list[RunTask]:
         """Every run, each scenario built and validated (nothing runs before all pass)."""
         labels = [make_allocator(spec).label for spec in self.allocators]
-        base = _with(self.base, dict(self.overrides), "overrides")
+        base = with_section(self.base, dict(self.overrides), "overrides")
         tasks: list[RunTask] = []
         seen: set[str] = set()
         for point in self.points():
@@ -298,39 +273,9 @@ def _check_metrics(metrics: Any) -> tuple[str, ...]:
 
 
 def _pairs(section: str, table: Any, leaf: Any = None) -> tuple[tuple[str, Any], ...]:
-    """``{"rope": {"stiffness": v}}`` or ``{"rope.stiffness": v}`` -> ``(("rope.stiffness",
-    v),)``; nested tables (TOML dotted keys) are flattened until ``leaf(value)`` or a
-    non-table."""
-    if isinstance(table, tuple | list):
-        items: Iterable[tuple[str, Any]] = table
-    elif isinstance(table, Mapping):
-        items = table.items()
-    else:
-        raise ScenarioError(section, table, "must be a table of dotted scenario fields")
-    out: list[tuple[str, Any]] = []
-    for key, value in items:
-        if not isinstance(key, str) or not key:
-            raise ScenarioError(section, key, "keys must be dotted scenario field names")
-        if isinstance(value, Mapping) and not (leaf is not None and leaf(value)):
-            out.extend((f"{key}.{k}", v) for k, v in _pairs(f"{section}.{key}", value, leaf))
-        else:
-            out.append((key, value))
-    if section.count(".") == 0:
-        fields = [f for f, _ in out]
-        for f in fields:
-            if f == SEED_FIELD:
-                raise ScenarioError(f"{section}.{f}", dict(out)[f],
-                                    "set seeds with the top-level `seeds` list")
-            if fields.count(f) > 1:
-                raise ScenarioError(f"{section}.{f}", dict(out)[f], "is given twice")
-    return tuple(out)
-
-
-def _with(base: Scenario, values: Mapping[str, Any], section: str) -> Scenario:
-    try:
-        return base.with_values(values)
-    except ScenarioError as exc:
-        raise ScenarioError(f"{section}.{exc.field}", exc.value, exc.reason) from exc
+    """``dotted_pairs`` of a sweep section: the seed is set by the top-level ``seeds``."""
+    return dotted_pairs(section, table, leaf,
+                        {SEED_FIELD: "set seeds with the top-level `seeds` list"})
 
 
 def _key(value: Any) -> str:

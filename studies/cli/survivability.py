@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
-import tomllib
+from pathlib import Path
 
 from ..errors import ScenarioError
 from .options import (
@@ -107,14 +107,6 @@ def parse_failure_set(text: str, where: str = "--failures") -> tuple[int, ...]:
 
 def read_grid(path: str | os.PathLike[str]):
     """A ``SurvivabilityGrid`` from a TOML file: its keys at the top level or in ``[grid]``."""
-    from ..failure.survivability_map import SurvivabilityGrid
-    from ..files import read_text_file
+    from ..failure.survivability_grid import SurvivabilityGrid
 
-    text = read_text_file(path, "--grid")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError("--grid", str(path), f"is not valid TOML: {exc}") from exc
-    if set(data) == {"grid"}:
-        data = data["grid"]
-    return SurvivabilityGrid.from_dict(data)
+    return SurvivabilityGrid.from_toml(Path(path), "--grid")

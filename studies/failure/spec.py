@@ -35,12 +35,10 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-import os
 from collections.abc import Mapping, Sequence
-from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
-from ..batch.spec_base import base_scenario, check_folder_name, read_spec
+from ..batch.spec_base import StudySpec, check_folder_name, dotted_pairs, with_section
 from ..batch.tasks import RunTask, run_id
 from ..errors import ScenarioError
 from ..loop.allocators import check_allocators
@@ -55,7 +53,7 @@ KINDS = ("rope_cut", "motor_loss")
 
 
 @dataclasses.dataclass(frozen=True)
-class FailureSpec:
+class FailureSpec(StudySpec):
     """A failure study (see the module docstring); validated on construction, every run's
     scenario built and checked by ``runs()`` before anything runs."""
 
@@ -75,6 +73,13 @@ class FailureSpec:
     source: dict[str, Any] = dataclasses.field(default_factory=dict, compare=False)
     """The TOML table as read (for the manifest); empty when built in Python."""
 
+    KIND: ClassVar[str] = "failure"
+    TOP_LEVEL: ClassVar[tuple[str, ...]] = TOP_LEVEL
+    LISTS: ClassVar[tuple[str, ...]] = ("allocators", "agents", "times", "delays", "kinds",
+                                        "ropes", "force_limits", "responses")
+    TABLES: ClassVar[tuple[str, ...]] = ("overrides",)
+    SECTIONS: ClassVar[Mapping[str, Any]] = {"recovery": RecoverySettings}
+
     def __post_init__(self) -> None:
         put = object.__setattr__
         if not isinstance(self.base, Scenario):
@@ -85,8 +90,8 @@ class FailureSpec:
         if not isinstance(self.recovery, RecoverySettings):
             raise ScenarioError("recovery", self.recovery, "must be a RecoverySettings")
         put(self, "allocators", check_allocators(self.allocators))
-        put(self, "overrides", _pairs("overrides", self.overrides))
-        base = _with(self.base, dict(self.overrides), "overrides")
+        put(self, "overrides", dotted_pairs("overrides", self.overrides))
+        base = with_section(self.base, dict(self.overrides), "overrides")
         for field, _ in self.overrides:
             if field == "failures" or field.startswith("failures."):
                 raise ScenarioError(f"overrides.{field}", field,
@@ -112,49 +117,6 @@ class FailureSpec:
             except ScenarioError as exc:
                 raise ScenarioError(f"force_limits[{i}]", limit.to_plain(), exc.reason) from exc
 
-    # -- constructors -----------------------------------------------------------------------
-    @classmethod
-    def from_toml(cls, source: str | os.PathLike[str]) -> FailureSpec:
-        """A spec file (a scenario path in it is relative to the file) or TOML text."""
-        data, folder, stem = read_spec(source, "failure")
-        return cls.from_dict(data, folder, stem)
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any], folder: str | os.PathLike[str] = ".",
-                  default_name: str = "failure") -> FailureSpec:
-        """From a parsed TOML table; a scenario path is relative to ``folder``."""
-        if not isinstance(data, Mapping):
-            raise ScenarioError("spec", data, "must be a table")
-        unknown = [key for key in data if key not in TOP_LEVEL]
-        if unknown:
-            raise ScenarioError(unknown[0], data[unknown[0]],
-                                f"unknown key; known keys: {', '.join(TOP_LEVEL)}")
-        kwargs: dict[str, Any] = {"base": base_scenario(data.get("scenario"), Path(folder)),
-                                  "source": dict(data), "name": data.get("name", default_name)}
-        if "description" in data:
-            kwargs["description"] = data["description"]
-        for key in ("allocators", "agents", "times", "delays", "kinds", "ropes",
-                    "force_limits", "responses"):
-            if key in data:
-                if not isinstance(data[key], list):
-                    raise ScenarioError(key, data[key], "must be a list")
-                kwargs[key] = tuple(data[key])
-        if "overrides" in data:
-            if not isinstance(data["overrides"], Mapping):
-                raise ScenarioError("overrides", data["overrides"], "must be a table")
-            kwargs["overrides"] = data["overrides"]
-        if "recovery" in data:
-            table = data["recovery"]
-            if not isinstance(table, Mapping):
-                raise ScenarioError("recovery", table, "must be a table")
-            names = [f.name for f in dataclasses.fields(RecoverySettings)]
-            for key in table:
-                if key not in names:
-                    raise ScenarioError(f"recovery.{key}", table[key],
-                                        f"unknown key; known keys: {', '.join(names)}")
-            kwargs["recovery"] = RecoverySettings(**table)
-        return cls(**kwargs)
-
     # -- the runs ---------------------------------------------------------------------------
     def count(self) -> int:
         """How many runs ``runs()`` makes, without building them."""
@@ -164,7 +126,7 @@ class FailureSpec:
     def runs(self, version: str | None = None) -> list[RunTask]:
         """Every run, in order: allocator innermost, then force limit, rope model, kind,
         delay, time, failed agents (so each condition's allocators are adjacent)."""
-        base = _with(self.base, dict(self.overrides), "overrides")
+        base = with_section(self.base, dict(self.overrides), "overrides")
         labels = [_label(spec) for spec in self.allocators]
         tasks: list[RunTask] = []
         seed = base.simulation.seed
@@ -214,28 +176,6 @@ def _label(spec: str) -> str:
     from allocation import make_allocator
 
     return make_allocator(spec).label
-
-
-def _pairs(section: str, table: Any) -> tuple[tuple[str, Any], ...]:
-    """``{"rope": {"stiffness": v}}`` or ``{"rope.stiffness": v}`` -> dotted pairs."""
-    if isinstance(table, tuple | list):
-        return tuple((str(k), v) for k, v in table)
-    if not isinstance(table, Mapping):
-        raise ScenarioError(section, table, "must be a table of dotted scenario fields")
-    out: list[tuple[str, Any]] = []
-    for key, value in table.items():
-        if isinstance(value, Mapping):
-            out.extend((f"{key}.{k}", v) for k, v in _pairs(f"{section}.{key}", value))
-        else:
-            out.append((str(key), value))
-    return tuple(out)
-
-
-def _with(base: Scenario, values: Mapping[str, Any], section: str) -> Scenario:
-    try:
-        return base.with_values(values)
-    except ScenarioError as exc:
-        raise ScenarioError(f"{section}.{exc.field}", exc.value, exc.reason) from exc
 
 
 def _check_values(where: str, base: Scenario, values: Mapping[str, Any]) -> Scenario:

@@ -8,11 +8,14 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import os
 from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..batch.spec_base import check_keys, read_spec
 from ..errors import ScenarioError
 from ..scenario.model import Scenario
 
@@ -65,12 +68,9 @@ class SurvivabilityGrid:
         count}``. Unknown keys raise ``ScenarioError`` naming ``grid.<key>``."""
         if not isinstance(data, Mapping):
             raise ScenarioError(where, data, "must be a table")
-        names = [f.name for f in dataclasses.fields(cls)]
+        check_keys(where, data, [f.name for f in dataclasses.fields(cls)])
         kwargs: dict[str, Any] = {}
         for key, value in data.items():
-            if key not in names:
-                raise ScenarioError(f"{where}.{key}", value,
-                                    f"unknown key; known keys: {', '.join(names)}")
             if key != "helix_samples" and isinstance(value, Mapping):
                 value = _range(f"{where}.{key}", value)
             kwargs[key] = value
@@ -79,6 +79,18 @@ class SurvivabilityGrid:
         except ScenarioError as exc:
             field = exc.field.replace("grid.", f"{where}.", 1)
             raise ScenarioError(field, exc.value, exc.reason) from exc
+
+    @classmethod
+    def from_toml(cls, source: str | os.PathLike[str], label: str = "--grid"
+                  ) -> SurvivabilityGrid:
+        """From a TOML file (or text): its keys at the top level or in ``[grid]``; errors
+        name ``label`` for the file and ``grid.<key>`` for its values."""
+        if isinstance(source, os.PathLike) or "\n" not in source:
+            source = Path(source)  # a file name, whatever its ending
+        data, _, _ = read_spec(source, "grid", label)
+        if set(data) == {"grid"}:
+            data = data["grid"]
+        return cls.from_dict(data)
 
     def to_dict(self) -> dict[str, Any]:
         return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
