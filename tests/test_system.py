@@ -8,8 +8,6 @@ The reference for every body is the single-body code (``RigidBody.accelerations`
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
 
@@ -17,104 +15,26 @@ from dynamics import (
     CoupledSystem,
     ElasticRope,
     GaussianGust,
-    GimbalLockError,
-    IdealRope,
-    ModelError,
     PlantInput,
-    Quadrotor,
     RigidBody,
     SteadyWind,
     SumOfWinds,
     SystemState,
-    UnphysicalInertiaWarning,
 )
 from dynamics.rotations import E3, rotation
-
-PAPER_TIE_POINTS = np.array([[2.0, 1.0, 0.2], [2.0, -1.0, 0.2], [-2.0, -1.0, 0.2],
-                             [-2.0, 1.0, 0.2]])
-FULL_LOAD_INERTIA = np.array([[1.0, 0.1, 0.05], [0.1, 2.0, 0.2], [0.05, 0.2, 2.5]])
-FULL_QUAD_INERTIA = np.array([[0.5, 0.01, 0.0], [0.01, 0.5, 0.02], [0.0, 0.02, 0.2]])
-W_MAX = 800.0
-REST = 20.0
-
-
-def _quad(inertia=(0.5, 0.5, 0.2), mass=2.0, name="quad") -> Quadrotor:
-    return Quadrotor(mass, inertia, 0.25, 4e-5, 8e-7, W_MAX, name=name)
-
-
-def _tie_points(n: int) -> np.ndarray:
-    if n == 4:
-        return PAPER_TIE_POINTS
-    angles = np.linspace(0.0, 2 * np.pi, n, endpoint=False) + 0.3
-    return np.c_[2.0 * np.cos(angles), 1.0 * np.sin(angles), np.full(n, 0.2)]
+from tests.coupled_systems import (
+    PAPER_TIE_POINTS,
+    REST,
+    W_MAX,
+    _close,
+    _input,
+    _quad,
+    _reference,
+    _state,
+    _system,
+)
 
 
-def _system(n=4, rope="ideal", full_inertia=False, wind=None, mixed_quads=False,
-            paper_inertia=False, **kwargs) -> CoupledSystem:
-    if paper_inertia:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UnphysicalInertiaWarning)
-            load = RigidBody(3.0, np.diag([1.0, 2.0, 4.0]), name="load")
-    else:
-        load = RigidBody(3.0, FULL_LOAD_INERTIA if full_inertia else [1.0, 2.0, 2.5],
-                         name="load")
-    if mixed_quads:
-        quads = [_quad(FULL_QUAD_INERTIA if full_inertia else (0.5, 0.5, 0.2),
-                       mass=1.5 + 0.25 * i) for i in range(n)]
-    else:
-        quads = _quad(FULL_QUAD_INERTIA if full_inertia else (0.5, 0.5, 0.2))
-    rope_model = ElasticRope(REST, 400.0, 25.0) if rope == "elastic" else IdealRope()
-    return CoupledSystem(load, quads, _tie_points(n), rope_model, wind=wind, **kwargs)
-
-
-def _state(system: CoupledSystem, rng: np.random.Generator, spread=1.0) -> np.ndarray:
-    """Load near the origin; quad i about REST + 0.5 m above tie point i (taut ropes)."""
-    n = system.n
-    bodies = np.zeros((n + 1, 4, 3))
-    bodies[:, 0] = spread * rng.normal(size=(n + 1, 3))
-    bodies[1:, 0] += system.tie_points + np.array([0.0, 0.0, REST + 0.5])
-    bodies[:, 1] = rng.uniform(-0.6, 0.6, size=(n + 1, 3))
-    bodies[:, 2] = rng.normal(size=(n + 1, 3))
-    bodies[:, 3] = rng.normal(size=(n + 1, 3))
-    return bodies.ravel()
-
-
-def _input(n: int, rng: np.random.Generator, **kwargs) -> PlantInput:
-    return PlantInput(rng.uniform(0.1, 0.9, size=(n, 4)) * W_MAX**2,
-                      rng.normal(size=(n, 3)) * 5.0 + [0.0, 0.0, 8.0], **kwargs)
-
-
-def _reference(system: CoupledSystem, t: float, x: np.ndarray, u: PlantInput) -> np.ndarray:
-    """dx/dt body by body with the single-body code (a Python loop, the slow way)."""
-    n = system.n
-    bodies = x.reshape(n + 1, 4, 3)
-    forces = system.rope_forces(x, u)
-    wind = system.wind.force(t)
-    load_wind = wind if system.wind_on_load else np.zeros(3)
-    quad_wind = wind if system.wind_on_quads else np.zeros(3)
-    out = np.zeros_like(bodies)
-    out[:, :2] = bodies[:, 2:]
-    _, eta, _, eta_dot = bodies[0]
-    arms = system.tie_points @ rotation(eta).T
-    out[0, 2], out[0, 3] = system.load.accelerations(
-        eta, eta_dot, forces.sum(axis=0) + load_wind, np.cross(arms, forces).sum(axis=0))
-    for i, quad in enumerate(system.quads):
-        _, eta_q, _, eta_dot_q = bodies[i + 1]
-        speeds, _ = quad.saturate(u.rotor_speeds_sq[i])
-        thrust, torque = quad.thrust_and_torque(speeds)
-        if not u.motor_ok[i]:
-            thrust, torque = 0.0, np.zeros(3)
-        out[i + 1, 2] = quad.translational_acceleration(eta_q, thrust, forces[i], quad_wind)
-        _, out[i + 1, 3] = quad.body.accelerations(eta_q, eta_dot_q, np.zeros(3),
-                                                   rotation(eta_q) @ torque)
-    return out.ravel()
-
-
-def _close(a: np.ndarray, b: np.ndarray, rtol=1e-9) -> None:
-    np.testing.assert_allclose(a, b, rtol=0.0, atol=rtol * (1.0 + np.abs(b).max()))
-
-
-# -- the vectorised derivative against the single-body code ---------------------------------
 @pytest.mark.parametrize("rope", ["ideal", "elastic"])
 @pytest.mark.parametrize("full_inertia", [False, True])
 @pytest.mark.parametrize("n", [1, 4, 7])
@@ -394,127 +314,3 @@ def test_undamped_elastic_ropes_conserve_mechanical_energy():
 
 
 # -- state layout and bad input ---------------------------------------------------------------
-def test_system_state_round_trips_and_pins_the_layout():
-    rng = np.random.default_rng(14)
-    x = rng.normal(size=12 * 4)
-    state = SystemState.from_vector(x, 3)
-    assert state.n == 3
-    np.testing.assert_array_equal(state.to_vector(), x)
-    np.testing.assert_array_equal(state.load_position, x[0:3])
-    np.testing.assert_array_equal(state.load_attitude, x[3:6])
-    np.testing.assert_array_equal(state.load_velocity, x[6:9])
-    np.testing.assert_array_equal(state.load_rates, x[9:12])
-    np.testing.assert_array_equal(state.quad_position[1], x[24:27])
-    np.testing.assert_array_equal(state.quad_rates[2], x[45:48])
-    again = SystemState(state.load_position, state.load_attitude, state.load_velocity,
-                        state.load_rates, state.quad_position, state.quad_attitude,
-                        state.quad_velocity, state.quad_rates)
-    np.testing.assert_array_equal(again.to_vector(), x)
-    with pytest.raises(ValueError):
-        state.quad_position[0, 0] = 1.0  # frozen all the way down
-
-
-def _good_state_fields(n=2):
-    return {"load_position": np.zeros(3), "load_attitude": np.zeros(3),
-            "load_velocity": np.zeros(3), "load_rates": np.zeros(3),
-            "quad_position": np.zeros((n, 3)), "quad_attitude": np.zeros((n, 3)),
-            "quad_velocity": np.zeros((n, 3)), "quad_rates": np.zeros((n, 3))}
-
-
-@pytest.mark.parametrize(
-    ("change", "field"),
-    [
-        ({"load_position": np.zeros(2)}, "load_position"),
-        ({"load_rates": [0.0, np.nan, 0.0]}, "load_rates"),
-        ({"quad_position": np.zeros((0, 3))}, "quad_position"),
-        ({"quad_velocity": np.zeros((3, 3))}, "quad_velocity"),
-        ({"quad_attitude": np.zeros(3)}, "quad_attitude"),
-    ],
-)
-def test_bad_system_state_raises_naming_the_field(change, field):
-    with pytest.raises(ModelError) as info:
-        SystemState(**(_good_state_fields() | change))
-    assert info.value.field == field
-
-
-@pytest.mark.parametrize(
-    ("make", "field"),
-    [
-        (lambda: SystemState.from_vector(np.zeros(30), 2), "x"),
-        (lambda: SystemState.from_vector(np.zeros(36), 0), "n"),
-        (lambda: PlantInput(np.zeros((2, 3))), "u.rotor_speeds_sq"),
-        (lambda: PlantInput(np.zeros((2, 4)), np.zeros((3, 3))), "u.rope_forces"),
-        (lambda: PlantInput(np.zeros((2, 4)), np.zeros((2, 3)), [1, 1]), "u.rope_intact"),
-        (lambda: PlantInput(np.zeros((2, 4)), motor_ok=np.ones(3, bool)), "u.motor_ok"),
-        (lambda: _system(4).derivative(0.0, np.zeros(59), PlantInput(np.zeros((4, 4)),
-                                                                     np.zeros((4, 3)))), "x"),
-        (lambda: _system(4).derivative(0.0, np.zeros(60), PlantInput(np.zeros((3, 4)),
-                                                                     np.zeros((3, 3)))),
-         "u.rotor_speeds_sq"),
-        (lambda: _system(4).derivative(0.0, np.zeros(60), PlantInput(np.zeros((4, 4)))),
-         "u.rope_forces"),
-        (lambda: _system(2).derivative(np.nan, np.zeros(36), PlantInput(np.zeros((2, 4)),
-                                                                        np.zeros((2, 3)))), "t"),
-        (lambda: _system(2).step(0.0, np.zeros(36), 0.0, PlantInput(np.zeros((2, 4)),
-                                                                    np.zeros((2, 3)))), "dt"),
-        (lambda: _system(2).step(0.0, np.zeros(36), 0.01, PlantInput(np.zeros((2, 4)),
-                                                                     np.zeros((2, 3))),
-                                 substeps=0), "substeps"),
-        (lambda: _system(2).derivative(0.0, np.zeros(36), "u"), "u"),
-        (lambda: CoupledSystem(RigidBody(3.0, [1, 2, 2.5]), _quad(), np.zeros((4, 2)),
-                               IdealRope()), "tie_points"),
-        (lambda: CoupledSystem(RigidBody(3.0, [1, 2, 2.5]), [_quad()] * 3, PAPER_TIE_POINTS,
-                               IdealRope()), "quads"),
-        (lambda: CoupledSystem(RigidBody(3.0, [1, 2, 2.5]), [_quad(), "q", _quad(), _quad()],
-                               PAPER_TIE_POINTS, IdealRope()), "quads[1]"),
-        (lambda: CoupledSystem(RigidBody(3.0, [1, 2, 2.5]), _quad(), PAPER_TIE_POINTS,
-                               ElasticRope(REST, [1.0, 2.0, 3.0])), "rope.stiffness"),
-        (lambda: CoupledSystem(RigidBody(3.0, [1, 2, 2.5]), _quad(), PAPER_TIE_POINTS,
-                               IdealRope([20.0, 20.0])), "rope.length"),
-        (lambda: CoupledSystem(RigidBody(3.0, [1, 2, 2.5], gravity=9.8), _quad(),
-                               PAPER_TIE_POINTS, IdealRope()), "quads[0].gravity"),
-        (lambda: CoupledSystem(RigidBody(3.0, [1, 2, 2.5]), _quad(), PAPER_TIE_POINTS,
-                               "rope"), "rope"),
-        (lambda: CoupledSystem(RigidBody(3.0, [1, 2, 2.5]), _quad(), PAPER_TIE_POINTS,
-                               IdealRope(), wind=3.0), "wind"),
-        (lambda: CoupledSystem(RigidBody(3.0, [1, 2, 2.5]), _quad(), PAPER_TIE_POINTS,
-                               IdealRope(), wind_on_load=1), "wind_on_load"),
-        (lambda: CoupledSystem(_quad(), _quad(), PAPER_TIE_POINTS, IdealRope()), "load"),
-    ],
-)
-def test_bad_input_raises_model_error_naming_the_field(make, field):
-    with pytest.raises(ModelError) as info:
-        make()
-    assert info.value.field == field
-    assert isinstance(info.value, ValueError)
-
-
-@pytest.mark.parametrize(("body", "field"), [(0, "x.load_attitude"), (3, "x.quad_attitude[2]")])
-def test_gimbal_lock_raises_naming_the_body(body, field):
-    system = _system(4)
-    rng = np.random.default_rng(15)
-    x, u = _state(system, rng), _input(4, rng)
-    x.reshape(5, 4, 3)[body, 1, 1] = np.pi / 2
-    with pytest.raises(GimbalLockError) as info:
-        system.derivative(0.0, x, u)
-    assert info.value.field == field
-    with pytest.raises(GimbalLockError):
-        system.step(0.0, x, 0.01, u)
-
-
-def test_near_but_not_at_gimbal_lock_still_integrates():
-    system = _system(4)
-    rng = np.random.default_rng(16)
-    x, u = _state(system, rng), _input(4, rng)
-    x.reshape(5, 4, 3)[2, 1, 1] = 1.5  # |cos theta| = 0.07
-    _close(system.derivative(0.0, x, u), _reference(system, 0.0, x, u))
-
-
-def test_a_diverging_step_raises_instead_of_returning_nan():
-    system = CoupledSystem(RigidBody(3.0, [1, 2, 2.5]), _quad(), PAPER_TIE_POINTS,
-                           ElasticRope(REST, 1e12))
-    x = _state(system, np.random.default_rng(17))
-    with np.errstate(all="ignore"), pytest.raises(ModelError) as info:
-        for k in range(50):
-            x = system.step(k * 1.0, x, 1.0, PlantInput(np.zeros((4, 4))))
-    assert info.value.field == "x"
