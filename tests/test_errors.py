@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from allocation import AllocationError, AllocationProblem, make_allocator
+from allocation.plugins import PluginError
 from control import LoadGains, QuadGains
 from dynamics import GimbalLockError, ModelError, RigidBody
 from dynamics.ropes import ElasticRope
@@ -28,7 +29,8 @@ def _problem(**changes):
     return AllocationProblem(**{**kwargs, **changes})
 
 
-@pytest.mark.parametrize("error", [AllocationError, ModelError, GimbalLockError, ScenarioError])
+@pytest.mark.parametrize("error", [AllocationError, PluginError, ModelError, GimbalLockError,
+                                   ScenarioError])
 def test_every_package_error_is_the_one_field_error_and_a_value_error(error):
     assert issubclass(error, FieldError) and issubclass(error, ValueError)
     exc = error("rope.stiffness", -5.0, "must be > 0")
