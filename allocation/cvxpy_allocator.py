@@ -324,6 +324,10 @@ class CvxpyAllocator(Allocator):
         values["has_previous"] = 1.0 if has else 0.0
         values["tie_break"] = problem.tie_break * scale
         values["scale"] = scale
+        slope = problem.carrier_slope
+        values["carrier_on"] = 0.0 if slope is None else 1.0
+        values["carrier_slope"] = 0.0 if slope is None else slope
+        values["carrier_offset"] = 0.0 if slope is None else slope * problem.carrier_lift / scale
         for key, value in values.items():
             if key in used:
                 getattr(p, key).value = value

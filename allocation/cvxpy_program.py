@@ -58,6 +58,10 @@ class Parameters:
     - ``tie_break`` ``>= 0``: the problem's tie-break weight times ``scale`` (the term
       ``tie_break / 2 * cp.sum_squares(forces)`` is the problem's, in scaled units);
     - ``scale`` ``> 0``: N per unit of force;
+    - ``carrier_on``, ``carrier_slope``, ``carrier_offset`` ``>= 0``: the problem's carrier
+      cone (``AllocationProblem.carrier_tilt``): ``carrier_on |F_ih| <= carrier_slope F_iz +
+      carrier_offset`` with ``1, tan(carrier_tilt), tan(carrier_tilt) carrier_lift / scale``,
+      and ``0, 0, 0`` (vacuous) when the problem has none (``carrier_constraint``);
     - ``variant``: the key the subclass asked this Problem for (``None`` by default).
     """
 
@@ -77,6 +81,9 @@ class Parameters:
     has_previous: cp.Parameter
     tie_break: cp.Parameter
     scale: cp.Parameter
+    carrier_on: cp.Parameter
+    carrier_slope: cp.Parameter
+    carrier_offset: cp.Parameter
     variant: Any = None
 
     @classmethod
@@ -95,6 +102,9 @@ class Parameters:
             active=par("active", (n,), nonneg=True), inactive=par("inactive", (n,), nonneg=True),
             previous=par("previous", (n, 3)), has_previous=par("has_previous", nonneg=True),
             tie_break=par("tie_break", nonneg=True), scale=par("scale", pos=True),
+            carrier_on=par("carrier_on", nonneg=True),
+            carrier_slope=par("carrier_slope", nonneg=True),
+            carrier_offset=par("carrier_offset", nonneg=True),
             variant=variant)
 
     def named(self) -> dict[str, cp.Parameter]:
@@ -126,11 +136,20 @@ class Parameters:
         return (cp.multiply(self.cone_cos, cp.norm(forces, 2, axis=1))
                 <= cp.sum(cp.multiply(self.cone_axes, forces), axis=1))
 
+    def carrier_constraint(self, forces: cp.Expression) -> cp.Constraint:
+        """The problem's carrier cone, ``|F_ih| <= tan(carrier_tilt) (carrier_lift + F_iz)``
+        (each quad-rotor holds its force within ``carrier_tilt`` of upright); vacuous when
+        the problem has none. A hard constraint of the problem: write it in every
+        formulation (``inscribed_program`` does)."""
+        return (cp.multiply(self.carrier_on, cp.norm(forces[:, 0:2], 2, axis=1))
+                <= self.carrier_slope * forces[:, 2] + self.carrier_offset)
+
     def inscribed_program(self, forces: cp.Expression) -> list[cp.Constraint]:
-        """(10), (13), the bounds and the inscribed cones: the constraints of
-        ``socp:cone=inscribed``, whose answers meet the original (12)-(13)."""
+        """(10), (13), the bounds, the inscribed cones and the carrier cone: the constraints
+        of ``socp:cone=inscribed``, whose answers meet the original (12)-(13)."""
         return [self.equality_constraint(forces), self.upward_constraint(forces),
-                self.bound_constraint(forces), self.inscribed_constraint(forces)]
+                self.bound_constraint(forces), self.inscribed_constraint(forces),
+                self.carrier_constraint(forces)]
 
 
 @dataclass(frozen=True)

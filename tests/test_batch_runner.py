@@ -166,3 +166,12 @@ def test_a_large_batch_says_its_size_at_once(capsys):
     announce("big", 2000, 62.8, True)
     err = capsys.readouterr().err
     assert "2000 runs" in err and "1.256e+05 s" in err
+
+
+def test_a_failure_study_counts_every_response_in_its_size():
+    from studies.failure import FailureSpec
+
+    spec = FailureSpec.from_toml('allocators = ["pinv", "sqp"]\nagents = [0]\ntimes = [1.0]\n'
+                                 'delays = [0.0, 0.1]\nresponses = ["none", "flyable", '
+                                 '{ envelope = false }]\n')
+    assert spec.count() == len(spec.runs()) == 12

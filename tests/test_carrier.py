@@ -85,3 +85,21 @@ def test_bad_carrier_settings_name_the_field(values, field):
 def test_bad_response_settings_raise_naming_the_field(field, value):
     with pytest.raises(ScenarioError, match=field.replace(".", r"\.")):
         Scenario.paper().with_values({field: value})
+
+
+def test_a_cvxpy_plug_in_written_on_the_inscribed_program_keeps_the_carrier_cone():
+    """``CvxpyAllocator``'s ``Parameters.inscribed_program`` carries the problem's carrier
+    cone, so the example plug-in (written in a few lines on it) respects it unchanged."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "examples" / "smooth-allocator" / "squadlift_smooth.py"
+    spec = importlib.util.spec_from_file_location("squadlift_smooth_carrier", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    plain = module.SmoothAllocator().solve(_problem(*SIDEWAYS))
+    problem = _problem(*SIDEWAYS, tilt=0.28)  # binding, and still within its inscribed set
+    assert problem.carrier_tilts(plain.forces).max() > 0.28
+    answer = module.SmoothAllocator().solve(problem)
+    assert answer.status.found
+    assert problem.carrier_tilts(answer.forces).max() <= 0.28 + 1e-5

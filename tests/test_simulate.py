@@ -133,6 +133,25 @@ def test_a_failed_allocation_holds_the_last_good_forces_and_is_recorded():
     assert np.isfinite(forces).all()
 
 
+class _DegradedAt(_FailsAt):
+    """Answers ``degraded`` (usable forces, the closest wrench) at the given calls."""
+
+    def _solve(self, problem):
+        out = super()._solve(problem)
+        if out.status is AllocationStatus.FAILED:
+            forces = np.linalg.lstsq(problem.equality_matrix, problem.wrench, rcond=None)[0]
+            return Outcome(forces.reshape(problem.n, 3), AllocationStatus.DEGRADED, 1, "stub")
+        return out
+
+
+def test_degraded_answers_are_flown_and_counted_apart_from_failures():
+    short = PAPER.with_values({"simulation.duration": 1.0})
+    result = simulate(short, _DegradedAt({10, 11, 12}))
+    assert (result.timeseries.alloc_status == "degraded").sum() == 3
+    assert result.summary["alloc_degraded"] == 3
+    assert result.summary["alloc_failures"] == 0
+
+
 def test_a_diverging_run_raises_and_keeps_what_it_computed():
     storm = PAPER.with_values({"wind.amplitude": (400.0, 400.0, 400.0),
                                "wind.centre": (1.0, 1.0, 1.0), "simulation.duration": 5.0})

@@ -121,7 +121,8 @@ class FailureSpec(StudySpec):
     def count(self) -> int:
         """How many runs ``runs()`` makes, without building them."""
         return math.prod(len(v) for v in (self.agents, self.times, self.delays, self.kinds,
-                                          self.ropes, self.force_limits, self.allocators))
+                                          self.ropes, self.force_limits, self.responses,
+                                          self.allocators))
 
     def runs(self, version: str | None = None) -> list[RunTask]:
         """Every run, in order: allocator innermost, then force limit, rope model, kind,

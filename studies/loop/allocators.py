@@ -1,4 +1,5 @@
-"""Allocator lists: a study's allocators are distinct specs that construct.
+"""Allocator lists: a study's allocators are distinct specs that construct; one allocator from
+a spec or an instance (``resolve_allocator``).
 
 ``check_allocators`` is what ``compare``, sweeps, failure studies and survivability maps
 accept: a non-empty list of spec strings (``"qp:backend=daqp"``), each constructing (so a
@@ -10,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from allocation import AllocationError, make_allocator
+from allocation import AllocationError, Allocator, make_allocator
 
 from ..errors import ScenarioError
 
@@ -33,3 +34,12 @@ def check_allocators(specs: Any, where: str = "allocators") -> tuple[str, ...]:
                                 f"is the same allocator as {where}[{labels[label]}] ({label})")
         labels[label] = i
     return tuple(specs)
+
+
+def resolve_allocator(allocator: str | Allocator) -> Allocator:
+    """An ``Allocator`` from a spec string (``"socp:cone=linearized"``) or an instance."""
+    if isinstance(allocator, Allocator):
+        return allocator
+    if isinstance(allocator, str):
+        return make_allocator(allocator)
+    raise ScenarioError("allocator", allocator, "must be an allocator name or an Allocator")

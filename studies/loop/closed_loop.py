@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from allocation import Allocation, AllocationProblem, Allocator, make_allocator
+from allocation import Allocation, AllocationProblem, Allocator
 from allocation.problem import batch_violations
 from control import (
     CommandGenerator,
@@ -66,45 +66,16 @@ from dynamics.wind import GaussianGust
 
 from ..errors import DivergenceError, ScenarioError
 from ..scenario.model import Scenario
+from .allocators import resolve_allocator
 from .models import adaptive_params, quadrotor, thrust_envelope, warn_unphysical_inertia
 from .plant import FailureSchedule, LoopPlant, failure_masks
 from .result import SimulationLog, SimulationResult, summarize
+from .sample import Sample
 from .timer import STAGES, StageTimer
 
 WRENCH, ALLOCATE, COMMAND, QUADS, PLANT, RECORD = range(len(STAGES))
 
 E3 = np.array([0.0, 0.0, 1.0])
-
-
-@dataclass(slots=True)
-class Sample:
-    """What one sample of the loop produced (``SimulationLog.record`` takes it).
-
-    ``x`` the state at ``t`` ``(12 (n + 1),)``; ``reference`` the load's; ``wrench`` the load
-    controller's command (6)-(9); ``allocation`` the allocator's answer; ``forces`` the rope
-    forces the loop flew ``(n, 3)`` (the allocation, its fallback, after the force lag);
-    ``references`` the filtered quad-rotor references and ``points`` the raw (16) points
-    ``(n, 3)``; ``applied`` the forces the ropes applied to the load ``(n, 3)``; ``quad`` the
-    quad-rotor controller's command; ``active`` the agents the allocator counted on
-    ``(n,)`` or ``None``; ``weights`` the adaptive elements' ``(|W_xi| (n,), |W_eta| (n,),
-    W_xi[0], W_eta[0])`` after this sample's learning step.
-    """
-
-    k: int
-    t: float
-    x: np.ndarray
-    reference: LoadReference
-    wrench: LoadCommand
-    allocation: Allocation
-    forces: np.ndarray
-    references: FilteredCommand
-    points: np.ndarray
-    applied: np.ndarray
-    quad: QuadCommand
-    active: np.ndarray | None
-    weights: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-    transition: bool = False
-    """Whether the command generator flew a failure transition this sample."""
 
 
 @dataclass
@@ -375,16 +346,6 @@ def transition_budget(loop: ClosedLoop, forces: np.ndarray) -> np.ndarray:
     room = horizontal_budget(q.mass * q.gravity, forces[:, 2], np.hypot(forces[:, 0],
                              forces[:, 1]), q.mass, math.tan(env.max_tilt), env.max_thrust)
     return np.maximum(r.transition_budget * room, r.min_budget)
-
-
-
-def resolve_allocator(allocator: str | Allocator) -> Allocator:
-    """An ``Allocator`` from a spec string (``"socp:cone=linearized"``) or an instance."""
-    if isinstance(allocator, Allocator):
-        return allocator
-    if isinstance(allocator, str):
-        return make_allocator(allocator)
-    raise ScenarioError("allocator", allocator, "must be an allocator name or an Allocator")
 
 
 def simulate(scenario: Scenario, allocator: str | Allocator = "socp",

@@ -318,7 +318,9 @@ def summarize(log: SimulationLog, duration: float, wall_time: float, ideal: bool
     else:
         min_sep = float("nan")
     status = log.status[:k].astype(str)
-    failures = int(np.sum((status != "optimal") & (status != "inaccurate")))
+    # a degraded answer (the closest wrench, force first) is flown, not a failure
+    failures = int(np.sum((status != "optimal") & (status != "inaccurate")
+                          & (status != "degraded")))
     ill_posed = int(np.sum(status == "ill-posed"))
     return {
         "samples": int(k),
@@ -336,6 +338,7 @@ def summarize(log: SimulationLog, duration: float, wall_time: float, ideal: bool
         "rope_geometry_max": float(geom_err.max()) if ideal else float("nan"),
         "alloc_failures": failures,
         "alloc_inaccurate": int(np.sum(status == "inaccurate")),
+        "alloc_degraded": int(np.sum(status == "degraded")),
         "alloc_ill_posed": ill_posed,
         "alloc_max_equality": float(log.equality[:k].max()),
         "alloc_max_sphere": float(log.sphere[:k].max()),
