@@ -1,4 +1,5 @@
-"""The ``Allocator`` interface, and the registry behind ``make_allocator``.
+"""The ``Allocator`` interface, and ``make_allocator`` (built-in names, plug-ins and
+``module:Class`` specs: ``allocation.plugins``).
 
 Every allocator answers the same ``solve(problem) -> Allocation`` call (as CASPR's
 inverse-dynamics solvers answer ``resolve``), keeps its warm start and solver workspace

@@ -21,6 +21,9 @@ it returns the names of the checks that ran. Each check is also a function of it
   see;
 - ``finite_forces``: forces are finite for every status, ill-posed problems included, and
   ``solve_time`` is positive;
+- ``carrier_cone``: with a carrier cone (``AllocationProblem.carrier_tilt``) that a plain
+  answer breaks, the answer is ``infeasible`` or lies inside it to ``constraint_tolerance``;
+  with a wide one, it is found and inside (skipped for ``"equality"``);
 - ``warm_start``: held at one problem, repeated calls (each warm-started from the last)
   stay found, and their objective never rises by more than ``constraint_tolerance``
   relative; after a size change (4 ropes to 6) the allocator still answers;
@@ -282,6 +285,27 @@ def check_finite_forces(factory: Factory, **_: Any) -> None:
                                           f"solve_time {result.solve_time!r}")
 
 
+def check_carrier_cone(factory: Factory, constraint_tolerance: float = 1e-5, **_: Any) -> None:
+    """Answers inside the carrier cone when the problem has one (unless ``"equality"``)."""
+    make = allocator_factory(factory)
+    if not _promises_cones(make):
+        return
+    wrench = ((3.0, 1.0, LOAD_WEIGHT), (0.1, -0.1, 0.05))
+    # the plain answers of every built-in allocator tilt a carrier by 0.14-0.16 rad here
+    for tilt, must_find in ((0.12, False), (0.6, True)):
+        problem = paper_problem(*wrench, carrier_tilt=tilt, carrier_lift=2.0 * 9.81)
+        result = _solve(make, problem)
+        case = f"carrier_tilt={tilt}"
+        if must_find and not result.found or not (
+                result.found or result.status is AllocationStatus.INFEASIBLE):
+            raise AllocatorCheckError("carrier_cone", case,
+                                      f"status {result.status}: {result.message}")
+        miss = float(problem.carrier_miss(result.forces).max())
+        if result.found and miss > _limit(problem, constraint_tolerance):
+            raise AllocatorCheckError("carrier_cone", case,
+                                      f"a force lies {miss:.3g} N outside the carrier cone")
+
+
 def check_warm_start(factory: Factory, constraint_tolerance: float = 1e-5, repeats: int = 4,
                      **_: Any) -> None:
     """Held at one problem, repeated warm calls stay found and never raise the objective;
@@ -337,6 +361,7 @@ CHECKS: dict[str, Callable[..., None]] = {
     "active_mask": check_active_mask,
     "infeasible": check_infeasible,
     "finite_forces": check_finite_forces,
+    "carrier_cone": check_carrier_cone,
     "warm_start": check_warm_start,
     "reproducible": check_reproducible,
 }

@@ -21,6 +21,16 @@ class MinimumForce(CvxpyAllocator):
                            p.inscribed_program(forces))
 
 
+class NoCarrierCone(CvxpyAllocator):
+    """The inscribed program without the carrier cone (``inscribed_program`` has it)."""
+
+    def formulate(self, p):
+        forces = cp.Variable((p.n, 3))
+        return Formulation(forces, cp.sum(cp.norm(forces, 2, axis=1)),
+                           [p.equality_constraint(forces), p.upward_constraint(forces),
+                            p.bound_constraint(forces), p.inscribed_constraint(forces)])
+
+
 class NoEquality(CvxpyAllocator):
     """Forgets (10): the base's residual check must refuse its answers."""
 

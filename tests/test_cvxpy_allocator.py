@@ -20,7 +20,14 @@ from allocation.testing import (
     paper_problem,
 )
 from tests import socp_reference
-from tests.plugin_classes import IgnoresTheMask, MinimumForce, NoEquality, NotDPP, WrongShape
+from tests.plugin_classes import (
+    IgnoresTheMask,
+    MinimumForce,
+    NoCarrierCone,
+    NoEquality,
+    NotDPP,
+    WrongShape,
+)
 
 
 # -- the built-in subclass ------------------------------------------------------------------
@@ -145,3 +152,20 @@ def test_allocation_testing_runs_on_a_class_and_fails_a_broken_one():
         check_allocator(IgnoresTheMask, checks=["cones"])
     with pytest.raises(AllocatorCheckError, match=r"^equality"):
         check_allocator(NoEquality, checks=["equality"])
+    with pytest.raises(AllocatorCheckError, match=r"^carrier_cone \[carrier_tilt=0.12\]: a force"):
+        check_allocator(NoCarrierCone, checks=["carrier_cone"])
+
+
+def test_the_base_carries_the_carrier_cone_in_its_parameters():
+    plain = paper_problem((3.0, 1.0, 29.43), (0.1, -0.1, 0.05))
+    coned = paper_problem((3.0, 1.0, 29.43), (0.1, -0.1, 0.05), carrier_tilt=0.15,
+                          carrier_lift=2.0 * 9.81)
+    alloc = MinimumForce()
+    free = alloc.solve(plain)
+    assert coned.carrier_tilts(free.forces).max() > 0.155  # the cone binds
+    held = alloc.solve(coned)
+    assert held.status is AllocationStatus.OPTIMAL
+    assert coned.carrier_miss(held.forces).max() <= 1e-6
+    assert alloc.builds == 1  # the same Problem: the cone is vacuous without a carrier_tilt
+    clarabel = make_allocator("socp:cone=inscribed").solve(coned)
+    assert held.objective == pytest.approx(clarabel.objective, rel=1e-6)

@@ -141,7 +141,7 @@ def test_compare_allocators_runs_and_writes(tmp_path, kernel):
     assert "smooth" in same.columns
     # the example plug-in: its checklist passes, and it ran in the sweep and failure study
     checks = pd.read_csv(out / "plugin_checks.csv")
-    assert checks.passed.all() and len(checks) == 8
+    assert checks.passed.all() and len(checks) == 9
     assert list(pd.read_csv(out / "force_changes.csv").allocator) == list(table.allocator)
     sweep = pd.read_csv(out / "plugin_sweep" / "summary.csv")
     assert len(sweep) == 6 and (sweep.status == "ok").all()
