@@ -14,6 +14,7 @@ keeps the Hessian positive definite for the active-set solvers.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -61,4 +62,13 @@ def qp_least_residual(allocator: QPAllocator, problem: AllocationProblem,
                            A=eq_a, b=eq_b)
     initvals = None if start is None else (np.asarray(start)[act] / scale).ravel()
     what = "force residual" if force is None else "torque residual"
-    return solve_ropes(qp, settings, act, n, scale, initvals, what, polish=False)
+    out = solve_ropes(qp, settings, act, n, scale, initvals, what, polish=False)
+    if out.forces is None and settings.solver == "osqp" and "daqp" in qpsolvers.available_solvers:
+        # a first-order method can run out of iterations on this small dense QP (about 1 in
+        # 3000 random wrenches); the active-set solver finishes it exactly
+        again = solve_ropes(qp, dataclasses.replace(settings, backend="qpsolvers.daqp"), act,
+                            n, scale, initvals, what + " (after OSQP: " + out.message + ")")
+        if again.forces is not None:
+            return Outcome(again.forces, again.status, out.iterations + again.iterations,
+                           again.message)
+    return out

@@ -273,3 +273,24 @@ def test_any_wrench_gets_a_usable_answer_within_the_hard_set(spec, seed):
     assert worst <= 1e-3 * max(1.0, float(np.abs(problem.wrench).max()))
     # never further from the force asked than no force at all
     assert np.linalg.norm(answer.residual_force) <= np.linalg.norm(force) * (1 + 1e-5) + 1e-6
+
+
+@pytest.mark.parametrize("seed", [1616, 4643])
+def test_a_residual_phase_osqp_cannot_finish_is_finished_by_the_active_set_solver(seed):
+    """Two of 6000 random cases of the test above, where OSQP ran out of iterations in the
+    force phase and the answer was lost; the phase is retried with DAQP."""
+    from allocation import AllocationProblem
+    from dynamics.rotations import rotation
+    from tests.strategies import PAPER_SPHERE_HEIGHT, PAPER_SPHERE_RADIUS, PAPER_TIE_POINTS
+
+    rng = np.random.default_rng(seed)
+    eta = np.r_[rng.uniform(-0.3, 0.3, 2), rng.uniform(-np.pi, np.pi)]
+    force = np.r_[rng.normal(0.0, 8.0, 2), rng.uniform(-5.0, 80.0)]
+    problem = AllocationProblem(PAPER_TIE_POINTS, rotation(eta), force, rng.normal(0.0, 5.0, 3),
+                                PAPER_SPHERE_HEIGHT, PAPER_SPHERE_RADIUS,
+                                float(rng.choice([10.0, 20.0, 40.0])), rng.random(4) > 0.3, 0.01,
+                                priority="force-first")
+    answer = make_allocator("qp:backend=osqp").solve(problem)
+    assert answer.usable, answer.message
+    assert "after OSQP" in answer.message
+    assert answer.violations.inequality <= 1e-3 * max(1.0, float(np.abs(problem.wrench).max()))
