@@ -155,6 +155,15 @@ class LoadFrameCommandGenerator:
         self._pending, self._elapsed = None, np.inf
         self._swing, self._raw = None, None
 
+    def _align(self, local: np.ndarray) -> None:
+        """Start a transition's blend of directions on the heading-frame forces ``local``
+        ``(n, 3)`` themselves (taut ropes): the transition carries the whole swing, so the
+        anchor does not creep after it."""
+        mags = np.sqrt(np.einsum("ij,ij->i", local, local))
+        taut = mags > max(self.slack_force, 1e-12)
+        self._directions = np.where(taut[:, None], local / np.where(taut, mags, 1.0)[:, None],
+                                    self._directions)
+
     def points(self, position: np.ndarray, rotation: np.ndarray, yaw: float,
                vectors: np.ndarray) -> np.ndarray:
         """World points ``xi + R p_i + H h_i`` ``(n, 3)`` for heading vectors ``h`` ``(n, 3)``."""
@@ -175,25 +184,13 @@ class LoadFrameCommandGenerator:
         yaw = math.atan2(rotation[1, 0], rotation[0, 0])
         head = heading(yaw)
         if self._pending is not None:
-            # the transition carries the whole swing: start the blend of directions on the
-            # new forces' own directions (taut ropes), so the anchor does not creep after it
-            local = forces @ head
-            mags = np.sqrt(np.einsum("ij,ij->i", local, local))
-            taut = mags > max(self.slack_force, 1e-12)
-            self._directions = np.where(taut[:, None],
-                                        local / np.where(taut, mags, 1.0)[:, None],
-                                        self._directions)
+            self._align(forces @ head)
         raw = self.rope_vectors(yaw, forces, lengths)
         if self._pending is None and self._swing is not None and swung(raw, self._raw,
                                                                        self._swing[1]):
             # a rope taut again in another direction: a new transition carries the swing
             self._pending = self._swing[0]
-            local = forces @ head
-            mags = np.sqrt(np.einsum("ij,ij->i", local, local))
-            taut = mags > max(self.slack_force, 1e-12)
-            self._directions = np.where(taut[:, None],
-                                        local / np.where(taut, mags, 1.0)[:, None],
-                                        self._directions)
+            self._align(forces @ head)
             raw = self.rope_vectors(yaw, forces, lengths)
         self._raw = raw
         if self._pending is not None:
