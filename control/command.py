@@ -267,12 +267,16 @@ class CommandGenerator:
         return self.fly(self.references(load_position, load_rotation, forces))
 
     def begin_transition(self, budget: np.ndarray, min_duration: float,
-                         swing_speed: float | None = None) -> None:
+                         swing_speed: float | None = None,
+                         anchor_speed: float | None = None) -> None:
         """From the next ``fly`` on, move each reference from where it is to its new (16)
         point on a minimum-jerk path (``control.transition``) within ``budget`` ``(n,)``
         (m/s^2, > 0), lasting at least ``min_duration`` (s). With ``swing_speed`` (m/s,
         > 0) every later raw point that moves faster than it in one sample (a slack rope
-        taut again in another direction) starts a new transition with the same budget."""
+        taut again in another direction) starts a new transition with the same budget.
+        ``anchor_speed`` is accepted for the loop's one call and not applied: this
+        world-frame generator's points carry the load's own motion, so it has no rope
+        direction to cap (``LoadFrameCommandGenerator``, the default, caps it)."""
         budget = np.asarray(budget, dtype=float)
         n = self.tie_points.shape[0]
         if budget.shape != (n,) or not np.all(budget > 0):

@@ -32,7 +32,7 @@ from dynamics.rotations import E3, cross_rows, world_rate_map, world_rate_map_do
 from dynamics.validation import finite_array, non_negative, positive
 
 from .command import CommandFilter, FilteredCommand, FilterSpec
-from .transition import blend, swung, transition_durations
+from .transition import blend, swung, transition_durations, turn_toward
 
 _E3_CROSS_T = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
 """``v @ _E3_CROSS_T = e3 x v`` row by row."""
@@ -80,6 +80,7 @@ class LoadFrameCommandGenerator:
         """After a failure transition with a swing speed: its settings and the most an anchor
         may move in one sample (m) before a new transition starts."""
         self._raw: np.ndarray | None = None  # the last sample's raw anchors
+        self._anchor_step: float | None = None  # m per sample an anchor may move, or None
         self._start = np.zeros((self.n, 3))  # heading frame, where the transition began
         self._durations = np.ones(self.n)
         self._elapsed = np.inf  # no transition under way
@@ -87,20 +88,26 @@ class LoadFrameCommandGenerator:
 
     # -- failure transitions (control.transition) ------------------------------------------
     def begin_transition(self, budget: np.ndarray, min_duration: float,
-                         swing_speed: float | None = None) -> None:
+                         swing_speed: float | None = None,
+                         anchor_speed: float | None = None) -> None:
         """From the next ``update`` on, move each reference from where it is to its new
         anchor on a minimum-jerk path (``control.transition``) whose duration keeps its
         acceleration within ``budget`` ``(n,)`` (m/s^2, > 0), and lasts at least
         ``min_duration`` (s). A transition under way restarts from where it has got to.
         With ``swing_speed`` (m/s, > 0) every later anchor that moves faster than it in one
         sample (a slack rope taut again in another direction) starts a new transition with
-        the same budget."""
+        the same budget. With ``anchor_speed`` (m/s, > 0) every later change of a rope's
+        direction moves its anchor at most that fast (a near-slack rope's direction, which
+        follows the solver's small force, would otherwise wander faster than a survivor at
+        its envelope can follow)."""
         budget = np.asarray(budget, dtype=float)
         if budget.shape != (self.n,) or not np.all(budget > 0):
             raise ModelError("transition.budget", budget, f"must be {self.n} values > 0")
         self._pending = (budget.copy(), non_negative("transition.min_duration", min_duration))
         self._swing = None if swing_speed is None else (
             self._pending, positive("transition.swing_speed", swing_speed) * self.dt)
+        self._anchor_step = None if anchor_speed is None else (
+            positive("transition.anchor_speed", anchor_speed) * self.dt)
 
     @property
     def transition_active(self) -> bool:
@@ -135,9 +142,12 @@ class LoadFrameCommandGenerator:
             blended = local + self.slack_force * self._directions
         mags = np.sqrt(np.einsum("ij,ij->i", blended, blended))
         ok = mags > 1e-12
-        self._directions = np.where(ok[:, None], blended / np.where(ok, mags, 1.0)[:, None],
-                                    self._directions)
+        new = np.where(ok[:, None], blended / np.where(ok, mags, 1.0)[:, None],
+                       self._directions)
         lengths = np.asarray(lengths, dtype=float)
+        if self._anchor_step is not None:  # after a failure: the anchors move at most so fast
+            new = turn_toward(self._directions, new, self._anchor_step / lengths)
+        self._directions = new
         if lengths.shape != (self.n,) or np.any(lengths <= 0):
             raise ModelError("lengths", lengths, f"must be {self.n} lengths > 0")
         return lengths[:, None] * self._directions
@@ -153,7 +163,7 @@ class LoadFrameCommandGenerator:
         self.filter.reset(np.asarray(lengths, dtype=float)[:, None] * self._directions)
         self._last = self.filter.value
         self._pending, self._elapsed = None, np.inf
-        self._swing, self._raw = None, None
+        self._swing, self._raw, self._anchor_step = None, None, None
 
     def _align(self, local: np.ndarray) -> None:
         """Start a transition's blend of directions on the heading-frame forces ``local``

@@ -81,6 +81,26 @@ def swung(raw: np.ndarray, previous: np.ndarray | None, limit: float) -> bool:
     return bool(np.einsum("ij,ij->i", gap, gap).max() > limit * limit)
 
 
+def turn_toward(previous: np.ndarray, target: np.ndarray, limit: np.ndarray | float
+                ) -> np.ndarray:
+    """Unit directions ``(n, 3)`` turned from ``previous`` toward ``target`` (both unit,
+    ``(n, 3)``) by at most ``limit`` rad each (``(n,)`` or a float), along the great circle;
+    ``target`` itself where it is within the limit."""
+    cos = np.clip(np.einsum("ij,ij->i", previous, target), -1.0, 1.0)
+    angle = np.arccos(cos)
+    step = np.minimum(angle, limit)
+    far = angle > step + 1e-15
+    if not far.any():
+        return target
+    # the part of target perpendicular to previous, as a unit vector (any for antipodes)
+    perp = target - cos[:, None] * previous
+    size = np.sqrt(np.einsum("ij,ij->i", perp, perp))
+    safe = np.where(size > 1e-12, size, 1.0)
+    perp = perp / safe[:, None]
+    turned = np.cos(step)[:, None] * previous + np.sin(step)[:, None] * perp
+    return np.where(far[:, None] & (size > 1e-12)[:, None], turned, target)
+
+
 def blend(start: np.ndarray, value: np.ndarray, rate: np.ndarray, acceleration: np.ndarray,
           elapsed: float, durations: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The blended reference ``r0 + s (a - r0)`` and its two time derivatives.
@@ -147,5 +167,5 @@ def hanging_attitude(attitude: np.ndarray, rate: np.ndarray, reference_attitude:
     return att, rat, acc
 
 
-__all__ = ["PEAK_ACCELERATION", "blend", "hanging_attitude", "min_jerk", "swung",
+__all__ = ["PEAK_ACCELERATION", "blend", "hanging_attitude", "min_jerk", "swung", "turn_toward",
            "transition_durations"]

@@ -256,3 +256,41 @@ def test_a_rope_taut_again_in_another_direction_restarts_the_transition_at_the_s
     assert peaks[5.0][0] <= budget * 1.05
     assert peaks[None][0] > 20 * budget  # the filter alone: ~w^2 D
     assert peaks[5.0][1] < peaks[None][1]
+
+
+def test_turn_toward_moves_a_direction_by_at_most_its_limit_on_the_great_circle():
+    from control.transition import turn_toward
+
+    previous = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    target = np.array([[1.0, 0.0, 0.0], [0.0, 0.01, 1.0], [0.0, 1.0, 0.0]])
+    target /= np.linalg.norm(target, axis=1)[:, None]
+    out = turn_toward(previous, target, np.array([0.1, 0.1, 2.0]))
+    angles = np.arccos(np.clip(np.einsum("ij,ij->i", out, previous), -1, 1))
+    np.testing.assert_allclose(angles, [0.1, np.arctan(0.01), np.pi / 2], atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-12)
+    assert out[0, 1] == 0.0 and out[0, 0] > 0  # in the plane of previous and target
+
+
+def test_after_detection_a_wandering_near_slack_rope_moves_its_anchor_at_most_anchor_speed():
+    """A near-slack rope whose small force swings from side to side every second: without
+    the cap its anchor wanders at many m/s; with anchor_speed it never beats the cap."""
+    dt, lengths = 0.02, np.full(4, 20.0)
+    taut = np.tile([0.0, 0.0, 8.0], (4, 1))
+    speeds = {}
+    for cap in (None, 1.0):
+        gen = LoadFrameCommandGenerator(TIE, FilterSpec(8.0, 1.0), dt)
+        gen.reset(0.0, taut, lengths)
+        zero = np.zeros(3)
+        gen.begin_transition(np.full(4, 2.0), 0.0, None, cap)
+        previous, fastest = None, 0.0
+        for k in range(400):
+            forces = taut.copy()
+            forces[2] = [1.2 * (-1) ** (k // 50), 0.0, 0.6]  # 1.3 N, swinging
+            _, raw = gen.update(zero, zero, np.eye(3), 0.0, zero, zero, 0.0, zero, forces,
+                                lengths)
+            if previous is not None and k > 60:
+                fastest = max(fastest, float(np.linalg.norm(raw[2] - previous[2])) / dt)
+            previous = raw
+        speeds[cap] = fastest
+    assert speeds[1.0] <= 1.0 + 1e-9
+    assert speeds[None] > 10.0

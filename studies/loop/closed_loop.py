@@ -254,7 +254,7 @@ class ClosedLoop:
         if response.uses("transition"):
             self.generator.begin_transition(transition_budget(self, forces),
                                             response.transition_min_duration,
-                                            response.swing_speed)
+                                            response.swing_speed, response.anchor_speed)
         if response.uses("envelope"):
             self.quad_controller.limit_tilt_rate()
 

@@ -210,6 +210,12 @@ class FailureResponseSection(Section):
         why="m/s; not given: after detection a survivor's anchor that moves faster (0.1 m per "
             "50 Hz sample; the paper's helix moves the anchors at about 1 m/s) starts a new "
             "transition: a slack rope taut again in another direction steps it 20 m")
+    anchor_speed: float = param(
+        1.0, above=0.0,
+        why="m/s; not given: after detection no rope direction moves its anchor faster (the "
+            "helix itself moves them at ~1 m/s); a near-slack survivor's direction follows "
+            "the solver's small force and wandered at up to 4.7 m/s, faster than a vehicle "
+            "at its envelope follows (6-37 m tracking errors on the 6-rope rectangle)")
     park: bool = param(
         True, why="after detection a failed agent's reference moves park_distance further out "
                   "along its rope's last direction: a carrier whose rope was cut leaves the "
