@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
+
+from squadlift.geometry import cross_rows  # noqa: F401  (re-exported)
 
 _OK, _NOT_FINITE, _NOT_ROTATION, _ILL_POSED = 0, 1, 2, 3
 
@@ -54,15 +55,6 @@ def _geometry(tie, rot, force, torque, r_o, radius, arms, axes, norms, slack, wr
     return _OK, -1
 
 
-def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of ``(n, 3)`` arrays (``np.cross`` costs ~15 us on small ones)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    out[..., 0] = ay * bz - az * by
-    out[..., 1] = az * bx - ax * bz
-    out[..., 2] = ax * by - ay * bx
-    return out
 
 
 __all__ = ["cross_rows"]

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from squadlift.geometry import cross_rows  # noqa: F401  (re-exported)
+
 from .errors import GimbalLockError
 
 E3 = np.array([0.0, 0.0, 1.0])
@@ -183,15 +185,3 @@ def thrust_attitude(thrust_vector: np.ndarray, yaw: np.ndarray | float) -> tuple
     return np.stack([phi, theta, yaw], axis=-1), np.linalg.norm(phi_vec, axis=-1)
 
 
-def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` row by row, with broadcasting (``(3,)`` against ``(n, 3)`` works);
-    ``np.cross`` costs ~15 us on small arrays, this ~3 us."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    out[..., 0] = ay * bz - az * by
-    out[..., 1] = az * bx - ax * bz
-    out[..., 2] = ax * by - ay * bx
-    return out

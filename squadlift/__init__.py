@@ -4,6 +4,7 @@
 ``squadlift.errors``     ``FieldError``: bad input naming the field, the value and the reason
 ``squadlift.validation`` the input checks that raise it (finite arrays and numbers, > 0,
                          >= 0, inertias, boolean masks), each with the caller's error class
+``squadlift.geometry``   ``cross_rows``, the row-wise cross product
 ======================== ==================================================================
 
 Each package raises its own subclass of ``FieldError`` (``allocation.AllocationError``,
