@@ -23,7 +23,8 @@ import numpy as np
 from .errors import AllocationError
 from .plugins import REGISTRY, construct, find_source, is_class_path, plugin_sources
 from .problem import AllocationProblem
-from .result import Allocation, AllocationStatus
+from .result import Allocation, AllocationStatus, allocation
+from .settle import settle
 
 
 @dataclass(frozen=True)
@@ -84,31 +85,30 @@ class Allocator(ABC):
         forces = outcome.forces
         status = outcome.status
         message = outcome.message
-        # one reduction in the common case; the exact test only when the sum is not finite
-        if forces is not None and not math.isfinite(float(np.sum(forces))) \
-                and not np.isfinite(forces).all():
-            forces, status = None, AllocationStatus.FAILED
-            message = (message + "; " if message else "") + "solver returned non-finite forces"
+        objective = math.nan
+        if forces is not None:
+            forces = np.asarray(forces, dtype=float)
+            if forces.shape != (problem.n, 3):
+                raise AllocationError("forces", forces, f"from {self.label} have shape "
+                                      f"{forces.shape}, expected ({problem.n}, 3)")
+            # masked copy, finite check and objective (14) in one compiled pass
+            out = np.empty((problem.n, 3))
+            objective = settle(forces, problem.mask, out)
+            if objective != objective:
+                forces, status = None, AllocationStatus.FAILED
+                message = ((message + "; " if message else "")
+                           + "solver returned non-finite forces")
+            else:
+                forces = out
+                if status.usable:
+                    self._previous = out.copy()
         if forces is None:
             forces = self.fallback(problem)
-        else:
-            forces = (np.array(forces, dtype=float) if problem.all_active
-                      else np.where(problem.mask[:, None], forces, 0.0))
-            if status.usable:
-                self._previous = forces.copy()
+            objective = problem.objective(forces)
         forces.setflags(write=False)
-        objective = problem.objective(forces)
-        return Allocation(
-            forces=forces,
-            status=status,
-            objective=objective,
-            cost=outcome.cost,
-            solve_time=time.perf_counter() - start,
-            iterations=int(outcome.iterations),
-            message=message,
-            allocator=self.label,
-            problem=problem,
-        )
+        return allocation(forces, status, objective, outcome.cost,
+                          time.perf_counter() - start, int(outcome.iterations), message,
+                          self.label, problem)
 
     def reset(self) -> None:
         """Forget the warm start and any solver workspace that depends on the problem size."""

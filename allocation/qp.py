@@ -33,13 +33,12 @@ updated in place each sample: ``allocation.qp_osqp``), ``"daqp"`` (DAQP's own AP
 qpsolvers path for a solver that also has a direct one (``"qpsolvers.daqp"``).
 
 This module holds the allocator and builds the one-sample data every backend reads
-(``QPData``, with the settings in ``allocation.qp_data``), with closed-form, vectorised face
-normals (no ``np.cross``, which costs more than a whole QP solve at n = 4).
+(``QPData``, with the settings in ``allocation.qp_data``), with closed-form face normals
+written by the compiled kernels of ``allocation.qp_kernels``.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -59,15 +58,28 @@ from .qp_data import (  # noqa: F401  (re-exported: allocation.qp.QPData, ...)
     QPData,
     QPSettings,
 )
+from .qp_kernels import (  # noqa: F401  (the table's columns, re-exported)
+    AXIS,
+    B1,
+    B2,
+    COS_GAMMA,
+    COS_RHO,
+    FACE_COEF,
+    GAMMA,
+    NO_CAP,
+    PLANE,
+    TABLE_WIDTH,
+    TENT,
+    TENT_COEF,
+    blocks_from_table,
+    closed_form_table,
+    cone_rows,
+    face_angles,
+    table_rows,
+)
 from .rates import rate_options
 
-# columns of the per-rope cone table (see ``cone_table``)
-AXIS, B1, B2 = slice(0, 3), slice(3, 6), slice(6, 9)
-FACE_COEF, TENT_COEF = slice(9, 12), slice(12, 15)
-GAMMA, COS_GAMMA, COS_RHO = 15, 16, 12
-TABLE_WIDTH = 17
-SCALAR_ROPES = 8
-"""Up to this many ropes the cone table is built with Python floats (fewer numpy calls)."""
+_NO_CARRIER = np.zeros((0, 3))
 
 
 class ConeGeometry:
@@ -80,14 +92,15 @@ class ConeGeometry:
     the plane of the axis ``d_i`` and the face's bisector ``m_ik = cos(mu_k) b1 + sin(mu_k)
     b2`` (``mu_k = 2 pi (k + 1/2) / F``):
     ``N_ik = (sin(g) cos(pi/F) d_i - cos(g) m_ik) / sqrt(sin(g)^2 cos(pi/F)^2 + cos(g)^2)``.
+    The numbers are written by the compiled ``allocation.qp_kernels.cone_rows``.
     """
 
     def __init__(self, faces: int, cap: str):
         self.faces = faces
         self.cap = cap
-        mid = 2 * np.pi * (np.arange(faces) + 0.5) / faces
-        self._basis = np.stack([np.ones(faces), np.cos(mid), np.sin(mid)])  # (3, F)
+        self._cos_mid, self._sin_mid = face_angles(faces)
         self.half_turn_cos = float(np.cos(np.pi / faces))
+        self._carrier: tuple[tuple[float, float], np.ndarray, float] | None = None
 
     def n_caps(self, bounded: bool) -> int:
         """Cap rows per rope."""
@@ -99,33 +112,31 @@ class ConeGeometry:
         """``(blocks (n, 3, F + c), cap_bounds (n, c))`` of ``QPData``; a problem with a
         carrier cone adds its ``F`` polygon rows (``allocation.carrier.carrier_faces``) to
         the caps."""
-        blocks, bounds = self._cones(problem)
-        if problem.carrier_tilt is None:
-            return blocks, bounds
-        normals, bound = carrier_faces(problem, self.faces)
-        n = problem.n
-        blocks = np.concatenate([blocks, np.broadcast_to(normals.T, (n, 3, self.faces))],
-                                axis=2)
-        return blocks, np.concatenate([bounds, np.full((n, self.faces), bound)], axis=1)
-
-    def _cones(self, problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray]:
-        table = cone_table(problem, self.half_turn_cos)
         n, faces = problem.n, self.faces
-        frames = table[:, :9].reshape(n, 3, 3).transpose(0, 2, 1)  # columns d, b1, b2
         bounded = has_caps(problem)
         caps = self.n_caps(bounded)
-        blocks = np.empty((n, 3, faces + caps))
-        np.matmul(frames * table[:, None, FACE_COEF], self._basis, out=blocks[:, :, :faces])
-        if not bounded:
-            return blocks, np.empty((n, 0))
-        if self.cap == "plane":
-            # d . F <= M cos(gamma): the plane through the rays scaled to the bound
-            blocks[:, :, faces] = table[:, AXIS]
-            return blocks, (problem.bounds * table[:, COS_GAMMA])[:, None]
-        # tent: t_k . F <= M cos(rho), t_k = cos(rho) d + sin(rho) m_k
-        np.matmul(frames * table[:, None, TENT_COEF], self._basis, out=blocks[:, :, faces:])
-        bound = (problem.bounds * table[:, COS_RHO])[:, None]
-        return blocks, np.broadcast_to(bound, (n, faces))
+        cap = NO_CAP if not bounded else PLANE if self.cap == "plane" else TENT
+        carrier, carrier_bound = self._carrier_rows(problem)
+        width = caps + carrier.shape[0]
+        blocks = np.empty((n, 3, faces + width))
+        cap_bounds = np.empty((n, width))
+        table = np.empty((n, TABLE_WIDTH))
+        if cone_rows(problem.axes, problem.axis_norms, problem.sphere_radius,
+                     self.half_turn_cos, self._cos_mid, self._sin_mid, cap, problem.bounds,
+                     carrier, carrier_bound, table, blocks, cap_bounds) >= 0:
+            cone_table(problem, self.half_turn_cos, table)  # a degenerate rope
+            blocks_from_table(table, self._cos_mid, self._sin_mid, cap, problem.bounds,
+                              carrier, carrier_bound, blocks, cap_bounds)
+        return blocks, cap_bounds
+
+    def _carrier_rows(self, problem: AllocationProblem) -> tuple[np.ndarray, float]:
+        if problem.carrier_tilt is None:
+            return _NO_CARRIER, 0.0
+        key = (problem.carrier_tilt, problem.carrier_lift)
+        if self._carrier is None or self._carrier[0] != key:
+            normals, bound = carrier_faces(problem, self.faces)
+            self._carrier = (key, np.ascontiguousarray(normals), float(bound))
+        return self._carrier[1], self._carrier[2]
 
 
 def has_caps(problem: AllocationProblem) -> bool:
@@ -134,8 +145,10 @@ def has_caps(problem: AllocationProblem) -> bool:
     return bool(problem.bounds.min() < np.inf)
 
 
-def cone_table(problem: AllocationProblem, half_turn_cos: float) -> np.ndarray:
-    """Per-rope cone data ``(n, TABLE_WIDTH)``: ``inscribed_cones`` and more, vectorised.
+def cone_table(problem: AllocationProblem, half_turn_cos: float,
+               out: np.ndarray | None = None) -> np.ndarray:
+    """Per-rope cone data ``(n, TABLE_WIDTH)``: ``inscribed_cones`` and more, compiled
+    (``allocation.qp_kernels``), written into ``out`` when given.
 
     Columns: ``AXIS`` (the inscribed cone's unit axis d), ``B1``, ``B2`` (the frame of
     ``cone_generators``), ``FACE_COEF`` ``(a, -b, -b)`` with ``N_k = a d - b m_k``,
@@ -149,74 +162,13 @@ def cone_table(problem: AllocationProblem, half_turn_cos: float) -> np.ndarray:
     beta)/2`` and ``theta = c0 - gamma``. Where that function must fall back (a vertical
     ``a_i``; no cone of positive width, for which it raises ``AllocationError``) it is called.
     """
-    if problem.n <= SCALAR_ROPES:
-        rows = _scalar_rows(problem, half_turn_cos)
-        if rows is not None:
-            return np.array(rows)
-    a, norms = problem.axes, problem.axis_norms
-    delta = np.arccos(np.minimum(np.abs(a[:, 2] / norms), 1.0))
-    beta = np.arcsin(problem.sphere_radius / norms)
-    c0 = np.minimum(np.pi / 2, np.pi - delta - beta)
-    gamma = 0.5 * (c0 + delta - beta)
-    horizontal = np.hypot(a[:, 0], a[:, 1])
-    table = np.empty((problem.n, TABLE_WIDTH))
-    if gamma.min() <= 1e-9 or (horizontal / norms).min() <= 1e-12:
+    table = np.empty((problem.n, TABLE_WIDTH)) if out is None else out
+    if closed_form_table(problem.axes, problem.axis_norms, problem.sphere_radius, half_turn_cos,
+                   table) >= 0:
         cones = inscribed_cones(problem)  # raises AllocationError when no cone fits
-        table[:, AXIS] = cones.axes
-        gamma = np.asarray(cones.half_angles)
-    else:
-        # the axis leans theta from vertical, away from the upward nappe: outward (along
-        # a's horizontal part) when a points down, inward when it points up
-        lean = np.sin(c0 - gamma) * np.where(a[:, 2] <= 0.0, 1.0, -1.0) / horizontal
-        table[:, 0] = lean * a[:, 0]
-        table[:, 1] = lean * a[:, 1]
-        table[:, 2] = np.cos(c0 - gamma)
-    table[:, 3:9] = _frames(table[:, AXIS])
-    sin_g, cos_g = np.sin(gamma), np.cos(gamma)
-    along = sin_g * half_turn_cos
-    scale = 1.0 / np.sqrt(along * along + cos_g * cos_g)
-    table[:, 9] = along * scale
-    table[:, 10] = table[:, 11] = -cos_g * scale
-    tan_r = sin_g / ((1.0 + cos_g) * half_turn_cos)  # tan(rho) = tan(gamma / 2) / cos(pi / F)
-    table[:, 12] = 1.0 / np.sqrt(1.0 + tan_r * tan_r)
-    table[:, 13] = table[:, 14] = tan_r * table[:, 12]
-    table[:, GAMMA] = gamma
-    table[:, COS_GAMMA] = cos_g
+        table_rows(np.ascontiguousarray(cones.axes), np.ascontiguousarray(cones.half_angles),
+                   half_turn_cos, table)
     return table
-
-
-def _scalar_rows(problem: AllocationProblem, half_turn_cos: float) -> list[tuple] | None:
-    """``cone_table`` rows with Python floats; ``None`` at a degenerate rope."""
-    radius = problem.sphere_radius
-    rows = []
-    for (ax, ay, az), norm in zip(problem.axes.tolist(), problem.axis_norms.tolist(),
-                                  strict=True):
-        delta = math.acos(min(abs(az) / norm, 1.0))
-        beta = math.asin(radius / norm)
-        c0 = min(0.5 * math.pi, math.pi - delta - beta)
-        gamma = 0.5 * (c0 + delta - beta)
-        horizontal = math.hypot(ax, ay)
-        if gamma <= 1e-9 or horizontal <= 1e-12 * norm:
-            return None
-        lean = (1.0 if az <= 0.0 else -1.0) / horizontal
-        ux, uy = lean * ax, lean * ay
-        sin_t, cos_t = math.sin(c0 - gamma), math.cos(c0 - gamma)
-        dx, dy, dz = sin_t * ux, sin_t * uy, cos_t
-        if cos_t < 0.9:  # b1 = d x e3 / |.| = (uy, -ux, 0), b2 = d x b1
-            b1 = (uy, -ux, 0.0)
-            b2 = (cos_t * ux, cos_t * uy, -sin_t)
-        else:  # b1 = d x e1 / |.|
-            inv = 1.0 / math.hypot(dz, dy)
-            b1 = (0.0, dz * inv, -dy * inv)
-            b2 = (dy * b1[2] - dz * b1[1], -dx * b1[2], dx * b1[1])
-        sin_g, cos_g = math.sin(gamma), math.cos(gamma)
-        along = sin_g * half_turn_cos
-        scale = 1.0 / math.sqrt(along * along + cos_g * cos_g)
-        tan_r = sin_g / ((1.0 + cos_g) * half_turn_cos)  # tan(gamma / 2) / cos(pi / F)
-        cos_r = 1.0 / math.sqrt(1.0 + tan_r * tan_r)
-        rows.append((dx, dy, dz, *b1, *b2, along * scale, -cos_g * scale, -cos_g * scale,
-                     cos_r, tan_r * cos_r, tan_r * cos_r, gamma, cos_g))
-    return rows
 
 
 class QPAllocator(Allocator):
@@ -301,29 +253,6 @@ class QPAllocator(Allocator):
         arr.setflags(write=False)
         self._weights_cache = (n, arr)
         return arr
-
-
-# -- cone frames ---------------------------------------------------------------------------
-def _frames(axes: np.ndarray) -> np.ndarray:
-    """``(n, 6)``: the ``(b1, b2)`` of ``cone_generators`` for any unit axes ``(n, 3)``.
-
-    ``b1 = axis x helper / |.|`` with helper ``e3`` when ``|axis_z| < 0.9`` else ``e1``;
-    ``b2 = axis x b1``. Written out: ``np.cross`` is slow on small arrays.
-    """
-    x, y, z = axes[:, 0], axes[:, 1], axes[:, 2]
-    out = np.empty((axes.shape[0], 6))
-    vertical = np.abs(z) >= 0.9
-    # axis x e3 = (y, -x, 0); axis x e1 = (0, z, -y)
-    b1x = np.where(vertical, 0.0, y)
-    b1y = np.where(vertical, z, -x)
-    b1z = np.where(vertical, -y, 0.0)
-    inv = 1.0 / np.sqrt(b1x * b1x + b1y * b1y + b1z * b1z)
-    b1x, b1y, b1z = b1x * inv, b1y * inv, b1z * inv
-    out[:, 0], out[:, 1], out[:, 2] = b1x, b1y, b1z
-    out[:, 3] = y * b1z - z * b1y
-    out[:, 4] = z * b1x - x * b1z
-    out[:, 5] = x * b1y - y * b1x
-    return out
 
 
 def _make_backend(settings: QPSettings) -> QPBackend:

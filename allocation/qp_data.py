@@ -16,6 +16,7 @@ import numpy as np
 
 from .base import Outcome
 from .errors import AllocationError
+from .qp_kernels import dense_fill
 
 DIRECT_BACKENDS = ("osqp", "daqp")
 """Backends that call the solver's own API (no qpsolvers)."""
@@ -166,43 +167,18 @@ class DenseQP:
         rows_per_rope = faces + caps
         m = 6 + n * rows_per_rope
         self.a = np.zeros((m, 3 * n))
-        self._identity = np.tile(np.eye(3), n)
-        self.a[0:3] = self._identity
-        # A[3:6]: the cross product (R p_i) x F_i, six arm terms per rope
-        rope = np.repeat(np.arange(n), 6)
-        self._torque_at = (np.tile([4, 5, 3, 5, 3, 4], n),
-                           3 * rope + np.tile([0, 0, 1, 1, 2, 2], n))
-        self._torque_arm = (rope, np.tile([2, 1, 2, 0, 1, 0], n))
-        self._torque_sign = np.tile([1.0, -1.0, -1.0, 1.0, 1.0, -1.0], n)
-        self._diagonal = self.a[6:].reshape(n, rows_per_rope, n, 3)
-        self._ropes = np.arange(n)
         self.lower = np.zeros(m)
         self.upper = np.full(m, infinity)
         self.lower[6:].reshape(n, rows_per_rope)[:, faces:] = -infinity
-        self._cap_upper = self.upper[6:].reshape(n, rows_per_rope)[:, faces:]
         self.h = np.diag(np.repeat(2.0 * data.weights, 3))
         self.rows = np.arange(6, m).reshape(n, rows_per_rope)
         """Row indices of each rope's faces then caps ``(n, F + c)``."""
-        self._masked = False
 
     def fill(self, data: QPData) -> bool:
-        """Write ``data``'s numbers into ``a``, ``lower``, ``upper``; whether all ropes serve."""
-        a = self.a
-        a[self._torque_at] = data.arms[self._torque_arm] * self._torque_sign
-        self._diagonal[self._ropes, :, self._ropes, :] = data.blocks.transpose(0, 2, 1)
-        full = bool(data.mask.all())
-        if not full:
-            a[:3] = self._identity
-            a[:, np.repeat(~data.mask, 3)] = 0.0
-            self._masked = True
-        elif self._masked:  # every rope back in service
-            a[:3] = self._identity
-            self._masked = False
-        self.lower[:6] = data.wrench
-        self.upper[:6] = data.wrench
-        if data.n_caps:
-            np.minimum(data.cap_bounds, self.infinity, out=self._cap_upper)
-        return full
+        """Write ``data``'s numbers into ``a``, ``lower``, ``upper``; whether all ropes serve
+        (compiled: ``allocation.qp_kernels.dense_fill``)."""
+        return dense_fill(data.arms, data.blocks, data.mask, data.wrench, data.cap_bounds,
+                          data.n_faces, self.infinity, self.a, self.lower, self.upper)
 
 
 # -- option validation ---------------------------------------------------------------------

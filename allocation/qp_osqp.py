@@ -32,6 +32,7 @@ from osqp import SolverStatus
 
 from .base import Outcome
 from .qp_data import QPData, QPSettings
+from .qp_kernels import osqp_fill
 from .result import AllocationStatus
 
 INFINITY = 1e30
@@ -45,10 +46,6 @@ CHECK_EVERY = 10
 run at least 25 iterations; 10 cut the median from 50 to 30-40 along a hover trajectory)."""
 TORQUE_ROWS = np.array([[4, 5], [3, 5], [3, 4]])
 """Rows of (10) where force component x, y, z of a rope enters the torque ``(R p) x F``."""
-TORQUE_ARM = np.array([[2, 1], [2, 0], [1, 0]])
-"""Which arm component multiplies it ..."""
-TORQUE_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0], [1.0, -1.0]])
-"""... and with which sign: ``[a]_x = [[0, -z, y], [z, 0, -x], [-y, x, 0]]``."""
 
 STATUS = {
     int(SolverStatus.OSQP_SOLVED): AllocationStatus.OPTIMAL,
@@ -82,12 +79,10 @@ class OSQPWorkspace:
             rows_per_rope)
         self._buffer = np.zeros((n, 3, per_column))
         self._buffer[:, :, 0] = 1.0
-        self._masked = False
         m = 6 + n * rows_per_rope
         self._lower = np.zeros(m)
         self._upper = np.full(m, INFINITY)
         self._lower[6:].reshape(n, rows_per_rope)[:, faces:] = -INFINITY
-        self._cap_upper = self._upper[6:].reshape(n, rows_per_rope)[:, faces:]
         self._fill(data)
         a_matrix = sp.csc_matrix((self._buffer.ravel().copy(), rows.ravel(),
                                   per_column * np.arange(3 * n + 1)), shape=(m, 3 * n))
@@ -134,22 +129,10 @@ class OSQPWorkspace:
         return Outcome(None, status, int(info.iter), message)
 
     def _fill(self, data: QPData) -> None:
-        """Write this sample's numbers into ``Ax`` (CSC order), ``l`` and ``u``."""
-        buf = self._buffer
-        np.multiply(data.arms[:, TORQUE_ARM], TORQUE_SIGN, out=buf[:, :, 1:3])
-        buf[:, :, 3:] = data.blocks
-        mask = data.mask
-        if not mask.all():
-            buf[:, :, 0] = 1.0
-            buf[~mask] = 0.0
-            self._masked = True
-        elif self._masked:  # every rope back in service
-            buf[:, :, 0] = 1.0
-            self._masked = False
-        self._lower[:6] = data.wrench
-        self._upper[:6] = data.wrench
-        if data.n_caps:
-            np.minimum(data.cap_bounds, INFINITY, out=self._cap_upper)
+        """Write this sample's numbers into ``Ax`` (CSC order), ``l`` and ``u`` (compiled:
+        ``allocation.qp_kernels.osqp_fill``)."""
+        osqp_fill(data.arms, data.blocks, data.mask, data.wrench, data.cap_bounds,
+                  data.n_faces, INFINITY, self._buffer, self._lower, self._upper)
 
 
 class OSQPBackend:

@@ -104,3 +104,15 @@ class Allocation:
     def violations(self) -> Violations:
         """Violations of the ORIGINAL constraints (10)-(13) and bounds; computed on demand."""
         return self.problem.violations(self.forces)
+
+
+def allocation(forces: np.ndarray, status: AllocationStatus, objective: float, cost: float,
+               solve_time: float, iterations: int, message: str, allocator: str,
+               problem: AllocationProblem) -> Allocation:
+    """``Allocation(...)`` with these fields, without the frozen dataclass's per-field
+    ``object.__setattr__`` (``Allocator.solve`` builds one per sample)."""
+    new = object.__new__(Allocation)
+    new.__dict__.update(forces=forces, status=status, objective=objective, cost=cost,
+                        solve_time=solve_time, iterations=iterations, message=message,
+                        allocator=allocator, problem=problem)
+    return new
