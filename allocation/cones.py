@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .cone_kernels import inscribed_axes
 from .errors import AllocationError
 from .problem import E3, AllocationProblem
 
@@ -36,22 +37,6 @@ class InscribedCones:
         return mags * np.cos(self.half_angles) <= np.einsum("ij,ij->i", self.axes, forces) + tol
 
 
-def _outward(problem: AllocationProblem) -> np.ndarray:
-    """Unit horizontal directions ``(n, 3)`` pointing from the sphere's axis to each tie point."""
-    horiz = problem.axes.copy()
-    horiz[:, 2] = 0.0
-    norms = np.linalg.norm(horiz, axis=1)
-    fallback = problem.rotation[:, 0].copy()
-    fallback[2] = 0.0
-    if np.linalg.norm(fallback) < 1e-9:
-        fallback = np.array([1.0, 0.0, 0.0])
-    fallback /= np.linalg.norm(fallback)
-    small = norms < 1e-12
-    horiz[small] = fallback
-    norms[small] = 1.0
-    return horiz / norms[:, None]
-
-
 def inscribed_cones(problem: AllocationProblem, margin: float = 0.0) -> InscribedCones:
     """The largest circular cone inside each rope's feasible set, shrunk by ``margin`` rad.
 
@@ -60,34 +45,21 @@ def inscribed_cones(problem: AllocationProblem, margin: float = 0.0) -> Inscribe
     ``delta`` its angle from vertical and ``beta = asin(r/|a_i|)``. A cone whose axis leans
     ``theta`` from vertical, away from ``u``, has room ``min(pi/2 - theta, theta + delta -
     beta, pi - theta - delta - beta)`` (the ground plane (13), the upper nappe, the lower
-    nappe); the best ``theta`` in ``[0, pi/2]`` is found in closed form. Raises
-    ``AllocationError`` when no cone of positive width fits.
+    nappe); the best ``theta`` in ``[0, pi/2]`` is found in closed form (compiled:
+    ``allocation.cone_kernels.inscribed_axes``). Where ``u`` is vertical the axis leans
+    outward, from the sphere's axis to the tie point. Raises ``AllocationError`` when no
+    cone of positive width fits.
     """
     if not 0.0 <= margin < np.pi / 4:
         raise AllocationError("margin", margin, "must be in [0, pi/4) radians")
-    a, norms = problem.axes, problem.axis_norms
-    uz = a[:, 2] / norms  # the upward nappe axis u = -a/|a| (or +a/|a| when a_z > 0)
-    delta = np.arccos(np.minimum(np.abs(uz), 1.0))
-    beta = np.arcsin(np.minimum(problem.sphere_radius / norms, 1.0))
-    # l1 and l3 fall with the same slope, so min(l1, l3) = c0 - theta; the rising l2 meets it
-    # at theta* = (c0 - delta + beta) / 2
-    c0 = np.minimum(np.pi / 2, np.pi - delta - beta)
-    theta = np.clip(0.5 * (c0 - delta + beta), 0.0, np.pi / 2)
-    gamma = np.minimum(c0 - theta, theta + delta - beta) - margin
-    if np.any(gamma <= 1e-9):
-        bad = int(np.argmin(gamma))
+    n = problem.n
+    axes, gamma = np.empty((n, 3)), np.empty(n)
+    bad = inscribed_axes(problem.axes, problem.axis_norms, problem.sphere_radius,
+                         float(margin), problem.rotation, axes, gamma)
+    if bad >= 0:
         raise AllocationError(f"tie_points[{bad}]", problem.tie_points[bad],
                               "leaves no inscribed cone of positive width (margin too large or "
                               "the sphere covers the upper half-space)")
-    # lean away from u: along -u_h, i.e. +a_h where u = -a/|a| (a_z <= 0), -a_h otherwise
-    horizontal = np.hypot(a[:, 0], a[:, 1])
-    away = np.empty_like(a)
-    sign = np.where(uz <= 0.0, 1.0, -1.0) / np.maximum(horizontal, 1e-300)
-    away[:, 0], away[:, 1], away[:, 2] = sign * a[:, 0], sign * a[:, 1], 0.0
-    flat = horizontal < 1e-12 * norms  # u vertical: any direction will do, take outward
-    if flat.any():
-        away[flat] = _outward(problem)[flat]
-    axes = np.cos(theta)[:, None] * E3 + np.sin(theta)[:, None] * away
     axes.setflags(write=False)
     gamma.setflags(write=False)
     return InscribedCones(axes=axes, half_angles=gamma)

@@ -41,6 +41,18 @@ import numpy as np
 import scipy.sparse as sp
 
 from .socp_data import SampleData
+from .socp_kernels import (
+    B_BOUND,
+    B_CARRIER,
+    B_CONE,
+    B_UP,
+    BOUND,
+    CARRIER,
+    CONE,
+    EQUALITY,
+    UP,
+    clarabel_fill,
+)
 
 
 @dataclass(frozen=True)
@@ -70,27 +82,6 @@ RETRY_SETTINGS: Mapping[str, object] = MappingProxyType(
 """Iterative refinement back on, and more regularisation. About 1 % of the linearised passes
 of a slowly varying sequence stall near the optimum (``AlmostSolved``) with the lean
 ``solver_settings``; every stall we collected was solved by this retry."""
-
-
-def _equality_maps() -> tuple[np.ndarray, np.ndarray]:
-    """``_TORQUE`` ``(3, 18)`` and ``_FORCE`` ``(18,)``: one rope's ``6 x 3`` block of (10),
-    flattened as ``[k, j]`` (force component ``k``, row ``j``), is
-    ``arm @ _TORQUE + _FORCE``: rows 0-2 the identity, rows 3-5 ``[arm]_x`` (arm x F)."""
-    torque = np.zeros((3, 3, 6))
-    force = np.zeros((3, 6))
-    for k in range(3):
-        force[k, k] = 1.0
-        for j in range(3):
-            # d(arm x F)_j / dF_k = sum_l eps_jlk arm_l
-            for m in range(3):
-                eps = np.linalg.det(np.eye(3)[[j, m, k]])
-                torque[m, k, 3 + j] = eps
-    return torque.reshape(3, 18), force.ravel()
-
-
-_TORQUE, _FORCE = _equality_maps()
-_TORQUE.setflags(write=False)
-_FORCE.setflags(write=False)
 
 
 def solver_settings(tolerance: float, max_iterations: int) -> dict[str, object]:
@@ -210,6 +201,15 @@ class _Layout:
         self.b_carrier = slice(carrier0, self.m)
         if carrier:
             self.values[self.slices["carrier"]] = -1.0
+        starts = np.full(9, -1, dtype=np.int64)
+        starts[[EQUALITY, UP, BOUND, CONE]] = [self.slices[name].start for name in
+                                               ("equality", "up", "bound", "cone")]
+        starts[[B_UP, B_BOUND, B_CONE]] = [up0, bnd0, cone0]
+        if carrier:
+            starts[CARRIER] = self.slices["carrier"].start
+            starts[B_CARRIER] = carrier0
+        self.starts = starts
+        """First entries of the blocks ``clarabel_fill`` writes (``socp_kernels``)."""
         self.q = np.zeros(self.width)
         self.q[:n] = 1.0
         self.cones = ([clarabel.ZeroConeT(6),
@@ -219,24 +219,15 @@ class _Layout:
                          for _ in range(2 * n if carrier else n)])
 
     def fill(self, data: SampleData) -> tuple[np.ndarray, np.ndarray]:
-        """``nzval`` ``(nnz,)`` in CSC order and ``b`` ``(m,)`` for ``data``."""
-        v, s = self.values, self.slices
-        col = data.columns
-        v[s["equality"]] = ((data.arms * col[:, None]) @ _TORQUE
-                            + col[:, None] * _FORCE).ravel()
-        v[s["up"]] = -col
-        v[s["bound"]] = data.bound_gain
-        v[s["cone"]] = -data.rows.gains.ravel()
-        b = self.b
-        b[self.b_wrench] = data.wrench
-        b[self.b_up] = data.upward_value
-        b[self.b_bound] = data.bound_value
-        b[self.b_cone] = data.rows.offsets.ravel()
-        if self.carrier:
-            slope, lift = data.carrier
-            v[self.slices["carrier"].start:self.slices["carrier"].stop:3] = -slope
-            b[self.b_carrier.start:self.b_carrier.stop:3] = slope * lift
-        return v[self.order], b
+        """``nzval`` ``(nnz,)`` in CSC order and ``b`` ``(m,)`` for ``data`` (compiled:
+        ``allocation.socp_kernels.clarabel_fill``)."""
+        slope, lift = (0.0, 0.0) if data.carrier is None else data.carrier
+        nzval = np.empty(self.nnz)
+        rows = data.rows
+        clarabel_fill(data.arms, data.columns, data.bound_gain, rows.gains, data.wrench,
+                      data.upward_value, data.bound_value, rows.offsets, float(slope),
+                      float(lift), self.starts, self.values, self.order, nzval, self.b)
+        return nzval, self.b
 
     def objective(self, penalty: float | None) -> np.ndarray:
         """``q`` ``(width,)`` with the slack ``penalty`` (ignored without slacks)."""

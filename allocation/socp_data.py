@@ -42,6 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .cone_kernels import inscribed_gains, tangent_gains
 from .cones import InscribedCones
 from .problem import AllocationProblem, cross_rows
 
@@ -168,50 +169,25 @@ def sample_data(problem: AllocationProblem, rows: ConeRows,
 
 
 def inscribed_rows(cones: InscribedCones) -> ConeRows:
-    """The inscribed cones as SOC(3) rows: ``|F| cos(gamma) <= d . F``.
+    """The inscribed cones as SOC(3) rows: ``|F| cos(gamma) <= d . F`` (compiled:
+    ``allocation.cone_kernels.inscribed_gains``).
 
     The frame: ``h`` the unit horizontal part of ``d`` (``e1`` when ``d`` is vertical),
     ``b1 = e3 x h`` horizontal, ``b2 = d_z h - |d_h| e3`` in the vertical plane of ``d``.
     """
-    d = cones.axes
-    n = d.shape[0]
-    dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
-    rho2 = dx * dx + dy * dy
-    cos_g = np.cos(cones.half_angles)
+    n = cones.axes.shape[0]
     gains = np.empty((n, 3, 3))
-    gains[:, 0, :] = np.sin(cones.half_angles)[:, None] * d
-    if np.all(rho2 > 1e-24):
-        k = cos_g / np.sqrt(rho2)  # cos(gamma) / |d_h|, so that k d_h = cos(gamma) h
-        gains[:, 1, 0] = -k * dy
-        gains[:, 1, 1] = k * dx
-        gains[:, 1, 2] = 0.0
-        gains[:, 2, 0] = k * dz * dx
-        gains[:, 2, 1] = k * dz * dy
-        gains[:, 2, 2] = -k * rho2
-        return ConeRows(gains=gains, offsets=np.zeros((n, 3)))
-    rho = np.sqrt(rho2)
-    tilted = rho > 1e-12
-    safe = np.where(tilted, rho, 1.0)
-    hx = np.where(tilted, dx / safe, 1.0)
-    hy = np.where(tilted, dy / safe, 0.0)
-    gains[:, 1, 0] = -cos_g * hy
-    gains[:, 1, 1] = cos_g * hx
-    gains[:, 1, 2] = 0.0
-    gains[:, 2, 0] = cos_g * dz * hx
-    gains[:, 2, 1] = cos_g * dz * hy
-    gains[:, 2, 2] = -cos_g * rho
+    inscribed_gains(cones.axes, cones.half_angles, gains)
     return ConeRows(gains=gains, offsets=np.zeros((n, 3)))
 
 
 def tangent_rows(problem: AllocationProblem, lin: Linearization) -> ConeRows:
     """The tangent cones of (12) along ``lin.directions`` as SOC(3) rows (module docstring):
-    ``G = [k w; a_hat; a_hat x w]``, ``k = sqrt(c) / r``, ``h = 0``."""
-    unit = problem.axes / problem.axis_norms[:, None]
-    w = lin.directions
+    ``G = [k w; a_hat; a_hat x w]``, ``k = sqrt(c) / r``, ``h = 0`` (compiled:
+    ``allocation.cone_kernels.tangent_gains``)."""
     gains = np.empty((problem.n, 3, 3))
-    gains[:, 0, :] = (np.sqrt(problem.cone_slack) / problem.sphere_radius)[:, None] * w
-    gains[:, 1, :] = unit
-    gains[:, 2, :] = cross_rows(unit, w)
+    tangent_gains(problem.axes, problem.axis_norms, problem.cone_slack,
+                  problem.sphere_radius, np.ascontiguousarray(lin.directions), gains)
     return ConeRows(gains=gains, offsets=np.zeros((problem.n, 3)))
 
 

@@ -26,10 +26,20 @@ from scipy.optimize import nnls
 
 from .problem import AllocationProblem
 from .rates import RateLimits
+from .sqp_kernels import (
+    RADIAL_STRETCH,  # noqa: F401  (re-exported)
+    inequalities,
+    inequality_jacobian,
+    phase_gradient,
+    phase_value,
+    program_gradient,
+    program_value,
+    residual,
+    scaling,
+    violation,
+)
 from .sqp_layout import EQUALITY_ROWS, RopeLayout, equality_blocks
 
-RADIAL_STRETCH = 30.0
-"""Largest extra scale along a taut rope's own direction (see ``RopeProgram.scale_at``)."""
 ACTIVE_TOLERANCE = 1e-6
 """N: an inequality row this close to zero counts as active in ``RopeProgram.stationarity``."""
 
@@ -88,6 +98,10 @@ class RopeProgram:
         self.upward_end = 2 * k + self.caps.size
         if rates is not None:
             self.mineq += rates.rows
+        self.bounded = layout.bounded
+        """Positions ``(kb,)`` in ``0..k-1`` of the bounded ropes in service."""
+        self._x = np.empty(3 * k)
+        """Forces of the last evaluation (scratch of the compiled kernels)."""
 
     # -- scaling ---------------------------------------------------------------------------
     def scale_at(self, x0: np.ndarray) -> np.ndarray:
@@ -103,30 +117,21 @@ class RopeProgram:
         ``s_i`` and bound rows by ``2 max_force_i``, so every row is in newtons and SLSQP's
         tolerance means the same for slack and taut ropes.
         """
-        k, lay = self.k, self.layout
-        forces = x0.reshape(k, 3)
-        sq = (forces * forces).sum(axis=1)
-        size = np.sqrt(sq + self.eps2)
-        mags = np.sqrt(sq)
-        dirs = np.divide(forces, mags[:, None], out=np.zeros_like(forces),
-                         where=mags[:, None] > 0)
-        stretch = np.clip(size / self.eps, 1.0, RADIAL_STRETCH)
-        root = np.sqrt(size)
-        blocks = (root[:, None, None] * (np.eye(3) + (stretch - 1.0)[:, None, None]
-                                         * dirs[:, :, None] * dirs[:, None, :]))
-        self.scale = np.zeros((self.nv, self.nv))
+        k, nv = self.k, self.nv
+        self.blocks = np.empty((k, 3, 3))
+        """The symmetric blocks ``T_i`` ``(k, 3, 3)``."""
+        self.scale = np.empty((nv, nv))
         """``T`` ``(3k, 3k)``: block diagonal of the symmetric ``T_i``; ``x = T y``."""
-        self.scale[lay.block_rows, lay.block_cols] = blocks.ravel()
-        self.cone_weight = 1.0 / size
-        self.cone_keep = self.keep * self.cone_weight
-        self.bound_weight = 0.5 / self.caps
-        # rows that are linear in y are constant over a solve: (10) and (13)
-        fixed = np.zeros((self.meq + self.mineq, self.nv))
-        fixed[:self.meq] = self.matrix @ self.scale
-        fixed[self.meq + k + self.caps.size:self.meq + self.upward_end] = self.scale[2::3]
-        self.fixed = fixed
-        along = (forces * dirs).sum(axis=1) * (1.0 / stretch - 1.0)
-        return ((forces + along[:, None] * dirs) / root[:, None]).ravel()  # T^-1 x0
+        self.cone_weight = np.empty(k)
+        self.cone_keep = np.empty(k)
+        self.bound_weight = np.empty(self.caps.size)
+        self.fixed = np.empty((self.meq + self.mineq, nv))
+        """Rows that are linear in ``y``, constant over a solve: (10) and (13)."""
+        y0 = np.empty(nv)
+        scaling(np.ascontiguousarray(x0, dtype=float), self.eps, self.keep, self.matrix,
+                self.caps, self.blocks, self.scale, self.cone_weight, self.cone_keep,
+                self.bound_weight, self.fixed, y0)  # compiled: allocation.sqp_kernels
+        return y0
 
     def unscale(self, y: np.ndarray) -> np.ndarray:
         """Forces ``x`` ``(3k,)`` of the scaled variables ``y`` ``(3k,)``; (13) is a row, so
@@ -135,66 +140,64 @@ class RopeProgram:
         x[2::3] = np.maximum(x[2::3], 0.0)
         return x
 
-    # -- SmoothProgram (in the scaled variables y) -------------------------------------------
+    # -- SmoothProgram (in the scaled variables y, compiled: allocation.sqp_kernels) --------
     def value(self, y: np.ndarray, constraints: np.ndarray) -> float:
-        x = self.scale @ y
-        forces = x.reshape(self.k, 3)
-        sq = (forces * forces).sum(axis=1)
-        constraints[:self.meq] = self.matrix @ x - self.wrench  # (10)
-        self._inequalities(forces, sq, constraints[self.meq:])
-        # (14), smoothed, plus the problem's tie-break (and the rate penalty)
-        value = float(np.sqrt(sq + self.eps2).sum() + 0.5 * self.tie_break * sq.sum())
-        if self.rate_weight:
-            step = forces - self.rates.previous
-            value += 0.5 * self.rate_weight * float((step * step).sum())
+        x = self._x
+        # (10), (12), the bounds, (13); (14) smoothed plus the problem's tie-break
+        value = program_value(self.blocks, y, self.matrix, self.wrench, self.unit,
+                              self.cone_keep, self.cone_weight, self.bounded,
+                              self.bound_weight, self.caps2, self.eps2, self.tie_break, x,
+                              constraints)
+        if self.rates is not None:
+            forces = x.reshape(self.k, 3)
+            self._rate_values(forces, constraints[self.meq:])
+            if self.rate_weight:
+                step = forces - self.rates.previous
+                value += 0.5 * self.rate_weight * float((step * step).sum())
         return value
 
     def gradient(self, y: np.ndarray, grad: np.ndarray, jacobian: np.ndarray) -> None:
-        forces = (self.scale @ y).reshape(self.k, 3)
-        sq = (forces * forces).sum(axis=1)
-        grad[:] = self.scale @ self._cost_gradient(forces, sq).ravel()
-        jacobian[:] = self.fixed
-        self._inequality_jacobian(forces, jacobian, self.meq)
-
-    def _cost_gradient(self, forces: np.ndarray, sq: np.ndarray) -> np.ndarray:
-        """Gradient ``(k, 3)`` in the forces of the smooth cost."""
-        grad = forces * (1.0 / np.sqrt(sq + self.eps2) + self.tie_break)[:, None]
-        if self.rate_weight:
-            grad += self.rate_weight * (forces - self.rates.previous)
-        return grad
-
-    # -- shared with PhaseOne ---------------------------------------------------------------
-    def _inequalities(self, forces: np.ndarray, sq: np.ndarray, out: np.ndarray) -> None:
-        k, kb = self.k, self.caps.size
-        dot = (forces * self.unit).sum(axis=1)
-        out[:k] = self.cone_keep * sq - self.cone_weight * dot * dot  # (12) / (|a|^2 s)
-        if kb:
-            out[k:k + kb] = self.bound_weight * (self.caps2 - sq[self.layout.bounded])
-        out[k + kb:self.upward_end] = forces[:, 2]  # (13)
+        x = self._x
+        program_gradient(self.blocks, y, self.unit, self.cone_keep, self.cone_weight,
+                         self.bounded, self.bound_weight, self.eps2, self.tie_break,
+                         self.fixed, self.meq, x, grad, jacobian)
         if self.rates is not None:
-            out[self.upward_end:] = self.rates.values(forces, sq, self.cone_weight)
+            forces = x.reshape(self.k, 3)
+            if self.rate_weight:
+                grad += self.scale @ (self.rate_weight * (forces - self.rates.previous)).ravel()
+            self._rate_jacobian(forces, jacobian, self.meq, self.scale)
 
-    def _cone_rows(self, forces: np.ndarray) -> np.ndarray:
-        """Gradients ``(k, 3)`` in ``F_i`` of the scaled (12) rows."""
-        dot = (forces * self.unit).sum(axis=1)
-        return 2.0 * (self.cone_keep[:, None] * forces
-                      - (self.cone_weight * dot)[:, None] * self.unit)
+    # -- shared with PhaseOne and the prioritised phases (allocation.sqp_priority) ---------
+    def _inequalities(self, forces: np.ndarray, sq: np.ndarray, out: np.ndarray) -> None:
+        """The inequality rows (``mineq``) at ``forces`` ``(k, 3)`` into ``out``."""
+        inequalities(np.ascontiguousarray(forces).ravel(), self.unit, self.cone_keep,
+                     self.cone_weight, self.bounded, self.bound_weight, self.caps2, out)
+        if self.rates is not None:
+            self._rate_values(forces, out)
 
     def _inequality_jacobian(self, forces: np.ndarray, jacobian: np.ndarray,
                              offset: int) -> None:
-        lay = self.layout
-        # T is block diagonal and symmetric: T @ (stacked rows) maps each row into y
-        rows = self._cone_rows(forces)
-        jacobian[offset + lay.cone_rows, lay.cone_cols] = self.scale @ rows.ravel()
+        """Their gradients in ``y`` into ``jacobian`` from row ``offset``."""
+        inequality_jacobian(np.ascontiguousarray(forces).ravel(), self.unit, self.cone_keep,
+                            self.cone_weight, self.bounded, self.bound_weight, self.blocks,
+                            jacobian, offset)
         if self.rates is not None:
-            for r, grads in enumerate(self.rates.gradients(forces, self.cone_weight)):
-                jacobian[offset + self.upward_end + r * self.k + lay.cone_rows,
-                         lay.cone_cols] = self.scale @ grads.ravel()
-        if self.caps.size:
-            rows = np.zeros((self.k, 3))
-            rows[lay.bounded] = (-2.0 * self.bound_weight)[:, None] * forces[lay.bounded]
-            jacobian[offset + lay.bound_rows, lay.bound_cols] = (
-                (self.scale @ rows.ravel())[lay.bound_cols])
+            self._rate_jacobian(forces, jacobian, offset, self.scale)
+
+    # -- the rate-limit and carrier rows (allocation.rates) ---------------------------------
+    def _rate_values(self, forces: np.ndarray, out: np.ndarray) -> None:
+        """The rows after (13) at ``forces`` ``(k, 3)`` into ``out`` (the inequalities)."""
+        sq = (forces * forces).sum(axis=1)
+        out[self.upward_end:] = self.rates.values(forces, sq, self.cone_weight)
+
+    def _rate_jacobian(self, forces: np.ndarray, jacobian: np.ndarray, offset: int,
+                       scale: np.ndarray | None) -> None:
+        """Their gradients (in ``y`` through ``scale``, or in the forces when ``None``) into
+        ``jacobian``, whose inequality rows start at ``offset``."""
+        lay = self.layout
+        for r, grads in enumerate(self.rates.gradients(forces, self.cone_weight)):
+            jacobian[offset + self.upward_end + r * self.k + lay.cone_rows, lay.cone_cols] = (
+                grads.ravel() if scale is None else scale @ grads.ravel())
 
     # -- measuring, in forces x -------------------------------------------------------------
     def objective(self, x: np.ndarray) -> float:
@@ -204,21 +207,14 @@ class RopeProgram:
 
     def residual(self, x: np.ndarray) -> float:
         """Max abs residual of all six rows of (10) at ``x`` ``(3k,)`` (N, N m)."""
-        return float(np.abs(self.full_matrix @ x - self.full_wrench).max())
+        return float(residual(self.full_matrix, self.full_wrench, x))
 
     def violation(self, x: np.ndarray) -> float:
         """Largest violation at ``x`` ``(3k,)`` of (12) (perpendicular miss, N, as
         ``Violations.sphere``), (13) and the bound, N; ``0`` when all hold."""
-        forces = x.reshape(self.k, 3)
-        sq = (forces * forces).sum(axis=1)
-        dot = (forces * self.unit).sum(axis=1)
-        mags = np.sqrt(sq)
-        miss = self.ratio * mags - np.sqrt(np.maximum(sq - dot * dot, 0.0))
-        worst = max(0.0, float(miss.max()), float(-forces[:, 2].min()))
-        if self.caps.size:
-            worst = max(worst, float((mags[self.layout.bounded] - self.caps).max()))
+        worst = float(violation(x, self.unit, self.ratio, self.bounded, self.caps))
         if self.rates is not None:
-            worst = max(worst, self.rates.violation(forces))
+            worst = max(worst, self.rates.violation(x.reshape(self.k, 3)))
         return worst
 
     def stationarity(self, x: np.ndarray) -> float:
@@ -232,21 +228,27 @@ class RopeProgram:
         is not stationary (seen with three ropes of a rectangle, two of them diagonal); this
         catches it.
         """
-        forces = x.reshape(self.k, 3)
-        sq = (forces * forces).sum(axis=1)
-        grad = self._cost_gradient(forces, sq).ravel()
-        rows = np.zeros((self.mineq, self.nv))
+        k, kb, meq, nv = self.k, self.caps.size, self.meq, self.nv
+        forces = x.reshape(k, 3)
+        # the gradients in the forces: the kernels with T = I
+        eye = np.zeros((k, 3, 3))
+        eye[:, 0, 0] = eye[:, 1, 1] = eye[:, 2, 2] = 1.0
+        grad = np.empty(nv)
+        jac = np.empty((meq + self.mineq, nv))
+        program_gradient(eye, np.ascontiguousarray(x), self.unit, self.cone_keep,
+                         self.cone_weight, self.bounded, self.bound_weight, self.eps2,
+                         self.tie_break, np.zeros_like(jac), meq, np.empty(nv), grad, jac)
+        rows = jac[meq:]
+        rows[np.arange(k + kb, self.upward_end), np.arange(2, nv, 3)] = 1.0
         values = np.zeros(self.mineq)
-        self._inequalities(forces, sq, values)
-        lay, k, kb = self.layout, self.k, self.caps.size
-        rows[lay.cone_rows, lay.cone_cols] = self._cone_rows(forces).ravel()
-        if kb:
-            rows[lay.bound_rows, lay.bound_cols] = (
-                (-2.0 * self.bound_weight)[:, None] * forces[lay.bounded]).ravel()
-        rows[np.arange(k + kb, self.upward_end), np.arange(2, self.nv, 3)] = 1.0
+        inequalities(x, self.unit, self.cone_keep, self.cone_weight, self.bounded,
+                     self.bound_weight, self.caps2, values)
         if self.rates is not None:
-            for r, grads in enumerate(self.rates.gradients(forces, self.cone_weight)):
-                rows[self.upward_end + r * k + lay.cone_rows, lay.cone_cols] = grads.ravel()
+            if self.rate_weight:
+                grad += self.rate_weight * (forces - self.rates.previous).ravel()
+            self._rate_jacobian(forces, rows, 0, None)
+            self._rate_values(forces, values)
+        sq = (forces * forces).sum(axis=1)
         active = values <= ACTIVE_TOLERANCE
         active[:k] |= sq < 100.0 * self.eps2
         basis = np.vstack([self.matrix, -self.matrix, rows[active]]).T
@@ -353,15 +355,17 @@ class PhaseOne:
 
     def value(self, y: np.ndarray, constraints: np.ndarray) -> float:
         prog = self.program
-        x = prog.scale @ y
-        forces = x.reshape(prog.k, 3)
-        prog._inequalities(forces, (forces * forces).sum(axis=1), constraints)
-        res = prog.matrix @ x - prog.wrench
-        return 0.5 * float(res @ res)
+        value = phase_value(prog.blocks, y, prog.matrix, prog.wrench, prog.unit,
+                            prog.cone_keep, prog.cone_weight, prog.bounded, prog.bound_weight,
+                            prog.caps2, prog._x, constraints)
+        if prog.rates is not None:
+            prog._rate_values(prog._x.reshape(prog.k, 3), constraints)
+        return value
 
     def gradient(self, y: np.ndarray, grad: np.ndarray, jacobian: np.ndarray) -> None:
         prog = self.program
-        x = prog.scale @ y
-        grad[:] = prog.scale @ (prog.matrix.T @ (prog.matrix @ x - prog.wrench))
-        jacobian[:] = prog.fixed[prog.meq:]
-        prog._inequality_jacobian(x.reshape(prog.k, 3), jacobian, 0)
+        phase_gradient(prog.blocks, y, prog.matrix, prog.wrench, prog.unit, prog.cone_keep,
+                       prog.cone_weight, prog.bounded, prog.bound_weight, prog.fixed, prog._x,
+                       grad, jacobian)
+        if prog.rates is not None:
+            prog._rate_jacobian(prog._x.reshape(prog.k, 3), jacobian, 0, prog.scale)

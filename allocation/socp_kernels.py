@@ -1,0 +1,70 @@
+"""The per-sample data of ``socp``'s Clarabel backend, compiled (numba ``njit``, cached on
+disk): ``clarabel_fill`` writes one sample's ``SampleData`` into the fixed sparsity pattern
+of ``allocation.socp_clarabel._Layout`` (which lists the blocks).
+
+One implementation: with ``NUMBA_DISABLE_JIT=1`` the same function runs as Python.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+EQUALITY, UP, BOUND, CONE, CARRIER = 0, 1, 2, 3, 4
+"""Positions in ``starts`` of the blocks' first entries in triplet order ..."""
+B_UP, B_BOUND, B_CONE, B_CARRIER = 5, 6, 7, 8
+"""... and of their first rows in ``b`` (the wrench rows are 0-5); -1 for an absent block."""
+
+
+@njit(cache=True)
+def clarabel_fill(arms, columns, bound_gain, gains, wrench, upward_value, bound_value,
+                  offsets, slope, lift, starts, values, order, nzval, b):
+    """Write the sample's numbers into ``values`` (triplet order), gather them into
+    ``nzval`` (CSC order, ``nzval[j] = values[order[j]]``) and fill ``b``.
+
+    Per rope ``i`` (``columns`` 1.0 in service, 0.0 out): its dense ``6 x 3`` block of
+    (10) (rows 0-2 the identity, rows 3-5 ``d(arm x F) / dF``, entry ``(k, j)`` at ``6 k +
+    j``), ``-columns_i`` on (13), ``bound_gain_i`` on its bound row, ``-G_i`` ``(3, 3)`` on
+    its approximation cone and, with a carrier cone (``starts[CARRIER] >= 0``), ``-slope``
+    on its first row; ``b`` gets the wrench, ``upward_value``, ``bound_value``, the cone
+    ``offsets`` ``(n, 3)`` and ``slope * lift``.
+    """
+    n = arms.shape[0]
+    eq, up, bound, cone, carrier = (starts[EQUALITY], starts[UP], starts[BOUND],
+                                    starts[CONE], starts[CARRIER])
+    for i in range(n):
+        col = columns[i]
+        a0, a1, a2 = arms[i, 0] * col, arms[i, 1] * col, arms[i, 2] * col
+        e = eq + 18 * i
+        # F_x: identity row 0, torque rows 4 (a2) and 5 (-a1)
+        values[e + 0], values[e + 1], values[e + 2] = col, 0.0, 0.0
+        values[e + 3], values[e + 4], values[e + 5] = 0.0, a2, -a1
+        # F_y: identity row 1, torque rows 3 (-a2) and 5 (a0)
+        values[e + 6], values[e + 7], values[e + 8] = 0.0, col, 0.0
+        values[e + 9], values[e + 10], values[e + 11] = -a2, 0.0, a0
+        # F_z: identity row 2, torque rows 3 (a1) and 4 (-a0)
+        values[e + 12], values[e + 13], values[e + 14] = 0.0, 0.0, col
+        values[e + 15], values[e + 16], values[e + 17] = a1, -a0, 0.0
+        values[up + i] = -col
+        values[bound + i] = bound_gain[i]
+        c = cone + 9 * i
+        for j in range(3):
+            for k in range(3):
+                values[c + 3 * j + k] = -gains[i, j, k]
+        if carrier >= 0:
+            values[carrier + 3 * i] = -slope
+    for j in range(order.shape[0]):
+        nzval[j] = values[order[j]]
+    for r in range(6):
+        b[r] = wrench[r]
+    b_up, b_bound, b_cone, b_carrier = (starts[B_UP], starts[B_BOUND], starts[B_CONE],
+                                        starts[B_CARRIER])
+    for i in range(n):
+        b[b_up + i] = upward_value[i]
+        b[b_bound + i] = bound_value[i]
+        for j in range(3):
+            b[b_cone + 3 * i + j] = offsets[i, j]
+        if b_carrier >= 0:
+            b[b_carrier + 3 * i] = slope * lift
+
+
+__all__ = ["clarabel_fill"]
