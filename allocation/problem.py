@@ -355,7 +355,7 @@ class AllocationProblem:
         (ropes only pull upward, (13)); a force larger than all bounds together.
         """
         wrench = self.wrench.tolist()
-        biggest = max(abs(v) for v in wrench)
+        biggest = max(map(abs, wrench))
         scale = tol * max(1.0, biggest)
         if not self.all_active and not self.mask.any():
             if biggest > scale:

@@ -312,7 +312,8 @@ class ClarabelBackend:
             space.penalty = data.penalty
             self.setups += 1
         else:
-            update: dict[str, np.ndarray] = {"A": nzval, "b": b}
+            # lists: Clarabel reads them faster than numpy arrays (measured, n = 4)
+            update: dict[str, object] = {"A": nzval.tolist(), "b": b.tolist()}
             if data.quadratic != space.quadratic:
                 update["P"] = layout.quadratic(data.quadratic)
                 space.quadratic = data.quadratic

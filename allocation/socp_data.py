@@ -45,10 +45,7 @@ import numpy as np
 from .cone_kernels import inscribed_gains, tangent_gains
 from .cones import InscribedCones
 from .problem import AllocationProblem, cross_rows
-
-_VACUOUS = np.array([1.0, 0.0, 0.0])
-_VACUOUS.setflags(write=False)
-"""Cone rows ``s = (1, 0, 0)``: strictly inside SOC(3) whatever the force."""
+from .socp_kernels import scaled_sample
 
 PERPENDICULAR_FLOOR = 1e-9
 """A previous force whose part perpendicular to ``a_i`` is below this fraction of its size
@@ -144,21 +141,20 @@ def sample_data(problem: AllocationProblem, rows: ConeRows,
     """The backend data of ``problem`` with cone rows ``rows`` (in N, unscaled) and the
     slack ``penalty`` (``None``: no slacks); the scale is the largest force component asked
     (at least 1 N)."""
-    mask = problem.mask
-    bounded = np.isfinite(problem.bounds) & mask
-    scale = max(1.0, float(np.abs(problem.force).max()))
-    offsets = rows.offsets / scale
-    gains = rows.gains
-    if not mask.all():  # out-of-service ropes: vacuous rows
-        gains = np.where(mask[:, None, None], gains, 0.0)
-        offsets = np.where(mask[:, None], offsets, _VACUOUS)
+    n = problem.n
+    wrench, columns, upward, gain, value = (np.empty(6), np.empty(n), np.empty(n),
+                                            np.empty(n), np.empty(n))
+    gains, offsets = np.empty((n, 3, 3)), np.empty((n, 3))
+    scale = scaled_sample(problem.force, problem.wrench, problem.mask, problem.bounds,
+                          rows.gains, rows.offsets, wrench, columns, upward, gain, value,
+                          gains, offsets)  # compiled: allocation.socp_kernels
     return SampleData(
         arms=problem.arms,
-        columns=mask.astype(float),
-        wrench=problem.wrench / scale,
-        upward_value=(~mask).astype(float),
-        bound_gain=bounded.astype(float),
-        bound_value=np.where(bounded, problem.bounds / scale, 1.0),
+        columns=columns,
+        wrench=wrench,
+        upward_value=upward,
+        bound_gain=gain,
+        bound_value=value,
         rows=ConeRows(gains=gains, offsets=offsets),
         scale=scale,
         quadratic=problem.tie_break * scale,

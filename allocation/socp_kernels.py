@@ -1,11 +1,14 @@
-"""The per-sample data of ``socp``'s Clarabel backend, compiled (numba ``njit``, cached on
-disk): ``clarabel_fill`` writes one sample's ``SampleData`` into the fixed sparsity pattern
-of ``allocation.socp_clarabel._Layout`` (which lists the blocks).
+"""The per-sample data of ``socp`` and its Clarabel backend, compiled (numba ``njit``, cached on
+disk): ``scaled_sample`` computes the numbers of one sample's ``socp_data.SampleData``, and
+``clarabel_fill`` writes them into the fixed sparsity pattern of
+``allocation.socp_clarabel._Layout`` (which lists the blocks).
 
-One implementation: with ``NUMBA_DISABLE_JIT=1`` the same function runs as Python.
+One implementation: with ``NUMBA_DISABLE_JIT=1`` the same functions run as Python.
 """
 
 from __future__ import annotations
+
+import math
 
 from numba import njit
 
@@ -67,4 +70,28 @@ def clarabel_fill(arms, columns, bound_gain, gains, wrench, upward_value, bound_
             b[b_carrier + 3 * i] = slope * lift
 
 
-__all__ = ["clarabel_fill"]
+@njit(cache=True)
+def scaled_sample(force, wrench, mask, bounds, gains, offsets, out_wrench, columns, upward,
+                  bound_gain, bound_value, out_gains, out_offsets):
+    """The numbers of ``socp_data.sample_data``; returns the scale (the largest force
+    component asked, at least 1 N). Every force-valued number is divided by it; a rope out
+    of service gets zero gains and the vacuous offsets ``(1, 0, 0)``, and a bound row only
+    where the rope serves and is bounded (else ``0 t <= 1``)."""
+    scale = max(1.0, abs(force[0]), abs(force[1]), abs(force[2]))
+    for r in range(6):
+        out_wrench[r] = wrench[r] / scale
+    for i in range(mask.shape[0]):
+        serving = mask[i]
+        columns[i] = 1.0 if serving else 0.0
+        upward[i] = 0.0 if serving else 1.0
+        bounded = serving and bounds[i] < math.inf
+        bound_gain[i] = 1.0 if bounded else 0.0
+        bound_value[i] = bounds[i] / scale if bounded else 1.0
+        for j in range(3):
+            for k in range(3):
+                out_gains[i, j, k] = gains[i, j, k] if serving else 0.0
+            out_offsets[i, j] = offsets[i, j] / scale if serving else (1.0 if j == 0 else 0.0)
+    return scale
+
+
+__all__ = ["clarabel_fill", "scaled_sample"]
