@@ -5,7 +5,9 @@
 - ``inscribed_gains``: those cones as the rows ``G_i`` of ``allocation.socp_data``
   (``inscribed_rows`` documents the frame);
 - ``tangent_gains``: the tangent cones of (12) along given directions
-  (``socp_data.tangent_rows``).
+  (``socp_data.tangent_rows``);
+- ``perpendicular`` and ``turned_share``: the parts of forces perpendicular to the ``a_i``,
+  where ``socp_data.linearization`` and ``socp_penalty.predicted_decrease`` read them.
 
 One implementation: with ``NUMBA_DISABLE_JIT=1`` the same functions run as Python.
 """
@@ -98,4 +100,50 @@ def tangent_gains(axes, norms, slack, radius, directions, gains):
         gains[i, 2, 2] = ux * wy - uy * wx
 
 
-__all__ = ["inscribed_axes", "inscribed_gains", "tangent_gains"]
+@njit(cache=True)
+def perpendicular(vectors, axes, norms, perp, size):
+    """The parts ``perp`` ``(n, 3)`` of ``vectors`` ``(n, 3)`` perpendicular to each
+    ``a_i`` (``axes`` ``(n, 3)``, ``norms`` ``(n,)``) and their sizes ``size`` ``(n,)``."""
+    for i in range(vectors.shape[0]):
+        norm = norms[i]
+        ux, uy, uz = axes[i, 0] / norm, axes[i, 1] / norm, axes[i, 2] / norm
+        vx, vy, vz = vectors[i, 0], vectors[i, 1], vectors[i, 2]
+        dot = vx * ux + vy * uy + vz * uz
+        px, py, pz = vx - dot * ux, vy - dot * uy, vz - dot * uz
+        perp[i, 0], perp[i, 1], perp[i, 2] = px, py, pz
+        size[i] = math.sqrt(px * px + py * py + pz * pz)
+
+
+@njit(cache=True)
+def turned_share(axes, norms, mask, forces, directions, slack_force, slack):
+    """``sum |F_i| (1 - w_i . w_i') / sum |F_i|`` over the taut ropes in service (``w_i``
+    the ``directions``, ``w_i'`` the unit part of ``F_i`` perpendicular to ``a_i``; the sum
+    below over every rope in service), 0 when none is taut or no rope pulls; ``slack``
+    ``(n,)`` gets the ropes in service that are not taut (weaker than ``slack_force`` N, or
+    along ``a_i``)."""
+    total = 0.0
+    weighted = 0.0
+    taut_any = False
+    for i in range(forces.shape[0]):
+        norm = norms[i]
+        ux, uy, uz = axes[i, 0] / norm, axes[i, 1] / norm, axes[i, 2] / norm
+        fx, fy, fz = forces[i, 0], forces[i, 1], forces[i, 2]
+        dot = fx * ux + fy * uy + fz * uz
+        px, py, pz = fx - dot * ux, fy - dot * uy, fz - dot * uz
+        size = math.sqrt(px * px + py * py + pz * pz)
+        mag = math.sqrt(fx * fx + fy * fy + fz * fz)
+        taut = mask[i] and mag >= slack_force and size > 0.0
+        slack[i] = mask[i] and not taut
+        if mask[i]:
+            total += mag
+        if taut:
+            taut_any = True
+            cos = (directions[i, 0] * px + directions[i, 1] * py + directions[i, 2] * pz) / size
+            weighted += mag * (1.0 - cos)
+    if total <= 0.0 or not taut_any:
+        return 0.0
+    return weighted / total
+
+
+__all__ = ["inscribed_axes", "inscribed_gains", "perpendicular", "tangent_gains",
+           "turned_share"]

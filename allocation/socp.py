@@ -184,6 +184,7 @@ class SOCPAllocator(Allocator):
                                   slack_force, max_passes, penalty, penalty_growth,
                                   penalty_cap, decrease)
         self.rates = rate_options(rate_weight, max_change, max_turn)
+        self._penalty = self.config.penalty_settings()
         self.constraint_set = self.config.cone
         self._backend = self._make_backend()
         self._linearization: Linearization | None = None
@@ -278,7 +279,7 @@ class SOCPAllocator(Allocator):
             self._passes += 1
             return self._outcome(problem, rows, what, penalty)
 
-        result = penalty_passes(problem, self._previous, cones, opts.penalty_settings(), solve,
+        result = penalty_passes(problem, self._previous, cones, self._penalty, solve,
                                 self._prices if self._previous is not None else None)
         self._linearization = result.linearization
         self._prices = result.prices if result.outcome.status.found else None

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cone_kernels import inscribed_gains, tangent_gains
+from .cone_kernels import inscribed_gains, perpendicular, tangent_gains
 from .cones import InscribedCones
 from .problem import AllocationProblem, cross_rows
 from .socp_kernels import scaled_sample
@@ -213,11 +213,10 @@ def linearization(problem: AllocationProblem, previous: np.ndarray | None,
     perpendicular part of their inscribed cone's axis, whose tangent cone contains the
     whole inscribed cone. ``cones`` is called only when some rope needs it.
     """
-    unit = problem.axes / problem.axis_norms[:, None]
     n = problem.n
     if previous is not None and previous.shape == (n, 3):
         points = np.asarray(previous, dtype=float)
-        perp, size = _perpendicular(points, unit)
+        perp, size = _perpendicular(problem, points)
         mags = np.sqrt(np.einsum("ij,ij->i", points, points))
         taut = (mags >= slack_force) & (size > PERPENDICULAR_FLOOR * mags)
         guide = ~taut
@@ -226,7 +225,7 @@ def linearization(problem: AllocationProblem, previous: np.ndarray | None,
             # keeps its own direction (the plain convex-concave step)
             guide = guide | (pushed & (problem.sphere_miss(points) > DEEP_MISS * mags))
         if prices is not None and guide.any():
-            worth, worth_size = _perpendicular(rope_prices(problem, prices), unit)
+            worth, worth_size = _perpendicular(problem, rope_prices(problem, prices))
             use = guide & (worth_size > PERPENDICULAR_FLOOR)
             perp = np.where(use[:, None], worth, perp)
             size = np.where(use, worth_size, size)
@@ -235,7 +234,7 @@ def linearization(problem: AllocationProblem, previous: np.ndarray | None,
         points, perp, size = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n)
         taut = np.zeros(n, dtype=bool)
     if not taut.all():
-        other, other_size = _perpendicular(cones().axes, unit)
+        other, other_size = _perpendicular(problem, cones().axes)
         perp = np.where(taut[:, None], perp, other)
         size = np.where(taut, size, other_size)
     directions = perp / size[:, None]
@@ -243,8 +242,11 @@ def linearization(problem: AllocationProblem, previous: np.ndarray | None,
     return Linearization(points=points, directions=directions, from_previous=taut)
 
 
-def _perpendicular(vectors: np.ndarray, unit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The parts of ``vectors`` ``(n, 3)`` perpendicular to the unit ``unit`` ``(n, 3)``
-    and their sizes ``(n,)``."""
-    perp = vectors - np.einsum("ij,ij->i", vectors, unit)[:, None] * unit
-    return perp, np.sqrt(np.einsum("ij,ij->i", perp, perp))
+def _perpendicular(problem: AllocationProblem, vectors: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The parts of ``vectors`` ``(n, 3)`` perpendicular to each ``a_i`` and their sizes
+    ``(n,)`` (compiled: ``allocation.cone_kernels.perpendicular``)."""
+    perp, size = np.empty((problem.n, 3)), np.empty(problem.n)
+    perpendicular(np.ascontiguousarray(vectors, dtype=float), problem.axes,
+                  problem.axis_norms, perp, size)
+    return perp, size

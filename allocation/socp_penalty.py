@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import Outcome
+from .cone_kernels import turned_share
 from .cones import InscribedCones
 from .problem import AllocationProblem
 from .result import AllocationStatus
@@ -93,12 +94,10 @@ def predicted_decrease(problem: AllocationProblem, lin: Linearization,
     says a pull inside its next tangent cone would pay (more than ``1 + gain`` N of
     objective per N) and that cone differs from the one it had.
     """
-    unit = problem.axes / problem.axis_norms[:, None]
-    perp = forces - np.einsum("ij,ij->i", forces, unit)[:, None] * unit
-    size = np.sqrt(np.einsum("ij,ij->i", perp, perp))
-    mags = np.sqrt(np.einsum("ij,ij->i", forces, forces))
-    taut = problem.mask & (mags >= slack_force) & (size > 0.0)
-    slack = problem.mask & ~taut
+    slack = np.empty(problem.n, dtype=np.bool_)
+    share = turned_share(problem.axes, problem.axis_norms, problem.mask,
+                         np.ascontiguousarray(forces, dtype=float), lin.directions,
+                         slack_force, slack)  # compiled: allocation.cone_kernels
     if prices is not None and slack.any():
         nxt = linearization(problem, forces, lambda: _no_cones(), slack_force, prices)
         turned = np.einsum("ij,ij->i", nxt.directions, lin.directions) < 1.0 - 1e-9
@@ -111,11 +110,7 @@ def predicted_decrease(problem: AllocationProblem, lin: Linearization,
         best = size_w * np.cos(np.minimum(np.maximum(angle - room, 0.0), np.pi))
         if np.any(slack & turned & nxt.from_previous & (best > 1.0 + gain)):
             return float("inf")
-    total = float(mags[problem.mask].sum())
-    if total <= 0.0 or not taut.any():
-        return 0.0
-    cos = np.einsum("ij,ij->i", lin.directions[taut], perp[taut]) / size[taut]
-    return float((mags[taut] * (1.0 - cos)).sum()) / total
+    return share
 
 
 def _no_cones() -> InscribedCones:
