@@ -28,7 +28,8 @@ exit into a status and works around its known weak points:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -203,8 +204,9 @@ class _Session:
         self.problem = problem
         self.program = program
         self.work = work
-        self.loose = INACCURATE_TOLERANCE * max(1.0, float(np.abs(problem.wrench).max()))
-        self.floor = START_FLOOR * max(1.0, float(np.linalg.norm(problem.force))) / program.k
+        fx, fy, fz = problem.force.tolist()
+        self.loose = INACCURATE_TOLERANCE * max(1.0, *map(abs, problem.wrench.tolist()))
+        self.floor = START_FLOOR * max(1.0, math.sqrt(fx * fx + fy * fy + fz * fz)) / program.k
         self.runs: list[tuple[str, SLSQPRun]] = []
 
     def solve(self) -> Outcome:
@@ -256,7 +258,7 @@ class _Session:
         target = program if driver is self.work.main else PhaseOne(program)
         run = driver.run(target, y0, -program.free, program.free, alloc.tolerance,
                          alloc.max_iterations)
-        run = replace(run, x=program.unscale(run.x))
+        run = SLSQPRun(program.unscale(run.x), run.mode, run.iterations, run.objective)
         self.runs.append((label, run))
         return run
 

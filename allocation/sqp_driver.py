@@ -103,6 +103,7 @@ class SLSQPDriver:
         self._jac = np.zeros((max(1, m), n), order="F")
         self._con = np.zeros(max(1, m))
         self._grad = np.zeros(n)
+        self._no_lower, self._no_upper = np.full(n, np.nan), np.full(n, np.nan)
 
     def run(self, program: SmoothProgram, x0: np.ndarray, lower: np.ndarray,
             upper: np.ndarray, ftol: float, max_iterations: int) -> SLSQPRun:
@@ -118,11 +119,16 @@ class SLSQPDriver:
     # -- the compiled step in scipy's own reverse-communication loop -------------------------
     def _run_direct(self, program: SmoothProgram, x0: np.ndarray, lower: np.ndarray,
                     upper: np.ndarray, ftol: float, max_iterations: int) -> SLSQPRun:
-        lo = np.where(np.isfinite(lower), lower, -np.inf)
-        up = np.where(np.isfinite(upper), upper, np.inf)
-        xl = np.where(np.isfinite(lower), lower, np.nan)  # the C code reads nan as "none"
-        xu = np.where(np.isfinite(upper), upper, np.nan)
-        x = np.clip(x0, lo, up)
+        boxed = bool(np.isfinite(lower).any() or np.isfinite(upper).any())
+        if boxed:
+            lo = np.where(np.isfinite(lower), lower, -np.inf)
+            up = np.where(np.isfinite(upper), upper, np.inf)
+            xl = np.where(np.isfinite(lower), lower, np.nan)  # the C code reads nan as "none"
+            xu = np.where(np.isfinite(upper), upper, np.nan)
+            x = np.clip(x0, lo, up)
+        else:  # no box (every sqp program): nothing to clip
+            xl, xu = self._no_lower, self._no_upper
+            x = np.array(x0, dtype=float)
         state = {"acc": ftol, "alpha": 0.0, "f0": 0.0, "gs": 0.0, "h1": 0.0, "h2": 0.0,
                  "h3": 0.0, "h4": 0.0, "t": 0.0, "t0": 0.0, "tol": 10.0 * ftol, "exact": 0,
                  "inconsistent": 0, "reset": 0, "iter": 0, "itermax": int(max_iterations),
@@ -144,8 +150,8 @@ class SLSQPDriver:
                 program.gradient(x, grad, jac)
             else:
                 break
-        return SLSQPRun(x=np.clip(x, lo, up), mode=int(mode), iterations=int(state["iter"]),
-                        objective=float(fx))
+        return SLSQPRun(x=np.clip(x, lo, up) if boxed else x, mode=int(mode),
+                        iterations=int(state["iter"]), objective=float(fx))
 
     # -- the public API ---------------------------------------------------------------------
     def _run_public(self, program: SmoothProgram, x0: np.ndarray, lower: np.ndarray,

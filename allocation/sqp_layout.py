@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .problem import AllocationProblem
 
@@ -26,15 +27,21 @@ RANK_TOLERANCE = 1e-9
 
 def equality_blocks(arms: np.ndarray) -> np.ndarray:
     """``A`` of (10) as ``(6, k, 3)`` for lever arms ``(k, 3)``: rows 0-2 sum the forces,
-    rows 3-5 sum ``arm x F`` (a skew block per rope)."""
-    k = arms.shape[0]
-    mat = np.zeros((EQUALITY_ROWS, k, 3))
-    mat[0, :, 0] = mat[1, :, 1] = mat[2, :, 2] = 1.0
-    ax, ay, az = arms[:, 0], arms[:, 1], arms[:, 2]
-    mat[3, :, 1], mat[3, :, 2] = -az, ay
-    mat[4, :, 0], mat[4, :, 2] = az, -ax
-    mat[5, :, 0], mat[5, :, 1] = -ay, ax
+    rows 3-5 sum ``arm x F`` (a skew block per rope); compiled (``_equality``)."""
+    mat = np.empty((EQUALITY_ROWS, arms.shape[0], 3))
+    _equality(np.ascontiguousarray(arms, dtype=float), mat)
     return mat
+
+
+@njit(cache=True)
+def _equality(arms, mat):
+    mat[:, :, :] = 0.0
+    for i in range(arms.shape[0]):
+        ax, ay, az = arms[i, 0], arms[i, 1], arms[i, 2]
+        mat[0, i, 0] = mat[1, i, 1] = mat[2, i, 2] = 1.0
+        mat[3, i, 1], mat[3, i, 2] = -az, ay
+        mat[4, i, 0], mat[4, i, 2] = az, -ax
+        mat[5, i, 0], mat[5, i, 1] = -ay, ax
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,6 +67,10 @@ class RopeLayout:
     block_cols: np.ndarray
     span: np.ndarray | None
     gap: np.ndarray | None
+    identity: np.ndarray
+    """``k`` identity blocks ``(k, 3, 3)``: the scaling ``T = I``."""
+    full: bool
+    """Whether every rope serves."""
 
     @staticmethod
     def key(problem: AllocationProblem) -> tuple[bytes, bytes, bytes]:
@@ -85,12 +96,14 @@ class RopeLayout:
         span = gap = None
         if rank < EQUALITY_ROWS:
             span, gap = left[:, :rank].copy(), left[:, rank:].copy()
+        identity = np.zeros((k, 3, 3))
+        identity[:, 0, 0] = identity[:, 1, 1] = identity[:, 2, 2] = 1.0
         arrays = [active, bounded, cone_rows, cone_cols, bound_rows, bound_cols, block_rows,
-                  block_cols, span, gap]
+                  block_cols, span, gap, identity]
         for arr in arrays:
             if arr is not None:
                 arr.setflags(write=False)
-        return cls(*arrays)
+        return cls(*arrays, full=bool(k == problem.n))
 
     @property
     def k(self) -> int:

@@ -64,7 +64,8 @@ class RopeProgram:
         self.eps = smoothing
         self.eps2 = smoothing * smoothing
         self.tie_break = problem.tie_break
-        self.full_matrix = equality_blocks(problem.arms[act]).reshape(EQUALITY_ROWS, 3 * k)
+        self.full_matrix = equality_blocks(problem.arms if layout.full else problem.arms[act]
+                                           ).reshape(EQUALITY_ROWS, 3 * k)
         """``A`` ``(6, 3k)`` of (10)."""
         self.full_wrench = problem.wrench
         self.unreachable = 0.0
@@ -231,11 +232,9 @@ class RopeProgram:
         k, kb, meq, nv = self.k, self.caps.size, self.meq, self.nv
         forces = x.reshape(k, 3)
         # the gradients in the forces: the kernels with T = I
-        eye = np.zeros((k, 3, 3))
-        eye[:, 0, 0] = eye[:, 1, 1] = eye[:, 2, 2] = 1.0
         grad = np.empty(nv)
         jac = np.empty((meq + self.mineq, nv))
-        program_gradient(eye, np.ascontiguousarray(x), self.unit, self.cone_keep,
+        program_gradient(self.layout.identity, np.ascontiguousarray(x), self.unit, self.cone_keep,
                          self.cone_weight, self.bounded, self.bound_weight, self.eps2,
                          self.tie_break, np.zeros_like(jac), meq, np.empty(nv), grad, jac)
         rows = jac[meq:]
@@ -253,7 +252,7 @@ class RopeProgram:
         active[:k] |= sq < 100.0 * self.eps2
         basis = np.vstack([self.matrix, -self.matrix, rows[active]]).T
         misfit = nnls(basis, grad)[1]
-        return misfit / max(1.0, float(np.linalg.norm(grad)))
+        return misfit / max(1.0, math.sqrt(float(grad @ grad)))
 
     def forces(self, x: np.ndarray, n: int) -> np.ndarray:
         """All ``n`` ropes' forces ``(n, 3)``: ``x`` on the ropes in service, zero elsewhere."""
