@@ -161,6 +161,11 @@ class AdaptiveElement:
         self._leak_v = params.gamma_v * params.kappa * self.dt
         self._rate_w = params.gamma_w * self.dt
         self._rate_v = params.gamma_v * self.dt
+        # per-agent copies of P B and of the rates (alpha, leaks, learning rates) ``(5, n)``,
+        # in the layout ``_learn_kernel`` takes (rows of agents)
+        self._pb_rows = np.ascontiguousarray(np.broadcast_to(self.PB, (n, 6, 3)))
+        self._rates = np.array([np.full(n, v) for v in (
+            self._alpha, self._leak_w, self._leak_v, self._rate_w, self._rate_v)])
         # storage: weights, and the forward pass's q_bar, V^T q_bar, sigma_bar (an
         # AdaptiveBank re-points these at rows of its stacked arrays)
         self._V = np.zeros((n, n1 + 1, n2))
@@ -247,12 +252,9 @@ class AdaptiveElement:
 
     def _learn(self, e: np.ndarray) -> None:
         """One Euler step of (38) in place, from the buffers the last ``_forward`` left."""
-        n = self.n_agents
-        _learn_kernel(self._W, self._V, self._q_bar, self._z, self._s_bar, e,
-                      np.ascontiguousarray(np.broadcast_to(self.PB, (n, 6, 3))),
-                      np.full(n, self._alpha), np.full(n, self._leak_w),
-                      np.full(n, self._leak_v), np.full(n, self._rate_w),
-                      np.full(n, self._rate_v))
+        rates = self._rates
+        _learn_kernel(self._W, self._V, self._q_bar, self._z, self._s_bar, e, self._pb_rows,
+                      rates[0], rates[1], rates[2], rates[3], rates[4])
 
     # -- checks ---------------------------------------------------------------------------
     def _inputs(self, q: object) -> np.ndarray:

@@ -353,3 +353,13 @@ class CommandGenerator:
         points = self.references(load[0:3], rotation, forces)  # (16)
         return self.fly(points), points
 
+    def step(self, load: np.ndarray, rotation: np.ndarray, v_position: np.ndarray,
+             v_attitude: np.ndarray, forces: np.ndarray, lengths: np.ndarray,
+             refs: np.ndarray, points: np.ndarray) -> None:
+        """``sample`` for a closed loop, into its buffers (the interface of
+        ``LoadFrameCommandGenerator.step``): ``refs`` ``(3, n, 3)`` the filtered references'
+        value, rate and acceleration, ``points`` ``(n, 3)`` the raw (16) points."""
+        out, raw = self.sample(load, rotation, v_position, v_attitude, forces, lengths)
+        refs[0], refs[1], refs[2] = out.value, out.rate, out.acceleration
+        points[:] = raw
+

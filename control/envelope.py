@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 
 def limit_thrust(thrust: np.ndarray, min_lift: float, tan_tilt: float,
@@ -46,20 +47,29 @@ def limit_thrust(thrust: np.ndarray, min_lift: float, tan_tilt: float,
     ndarray, shape (n,), bool
         Which rows the envelope changed.
     """
-    z = thrust[:, 2]
-    h = np.sqrt(thrust[:, 0] * thrust[:, 0] + thrust[:, 1] * thrust[:, 1])
-    zc = np.minimum(np.maximum(z, min_lift), max(max_thrust, min_lift))
-    room = tan_tilt * zc
-    if max_thrust < math.inf:
-        room = np.minimum(room, np.sqrt(np.maximum(max_thrust * max_thrust - zc * zc, 0.0)))
-    over = h > room
-    active = over | (zc != z)
-    if active.any():
-        scale = np.where(over, room / np.maximum(h, 1e-300), 1.0)
-        thrust[:, 0] *= scale
-        thrust[:, 1] *= scale
-        thrust[:, 2] = zc
-    return active
+    clamped = np.empty(thrust.shape[0], dtype=np.bool_)
+    _limit_thrust(thrust, float(min_lift), float(tan_tilt), float(max_thrust), clamped)
+    return clamped
+
+
+@njit(cache=True)
+def _limit_thrust(thrust, min_lift, tan_tilt, max_thrust, clamped):
+    """``limit_thrust`` into ``clamped`` ``(n,)`` (which rows changed), ``thrust`` in place."""
+    top = max(max_thrust, min_lift)
+    for i in range(thrust.shape[0]):
+        z = thrust[i, 2]
+        h = math.sqrt(thrust[i, 0] * thrust[i, 0] + thrust[i, 1] * thrust[i, 1])
+        zc = min(max(z, min_lift), top)
+        room = tan_tilt * zc
+        if max_thrust < math.inf:
+            room = min(room, math.sqrt(max(max_thrust * max_thrust - zc * zc, 0.0)))
+        over = h > room
+        clamped[i] = over or zc != z
+        if over:  # the horizontal part scaled down to the room left, its direction kept
+            scale = room / max(h, 1e-300)
+            thrust[i, 0] *= scale
+            thrust[i, 1] *= scale
+        thrust[i, 2] = zc
 
 
 def slew_limit(command: np.ndarray, previous: np.ndarray, max_step: float) -> np.ndarray:
@@ -86,13 +96,22 @@ def slew_limit(command: np.ndarray, previous: np.ndarray, max_step: float) -> np
     ndarray, shape (n,), bool
         Which rows were limited.
     """
-    if not max_step < math.inf:
-        return np.zeros(command.shape[0], dtype=np.bool_)
-    step = command[:, :2] - previous[:, :2]
-    limited = np.minimum(np.maximum(step, -max_step), max_step)
-    active = (limited != step).any(axis=1)
-    command[:, :2] = previous[:, :2] + limited
-    return active
+    limited = np.zeros(command.shape[0], dtype=np.bool_)
+    if max_step < math.inf:
+        _slew_limit(command, previous, float(max_step), limited)
+    return limited
+
+
+@njit(cache=True)
+def _slew_limit(command, previous, max_step, limited):
+    """``slew_limit`` with ``max_step`` finite: the limited rows OR-ed into ``limited``
+    ``(n,)``, ``command`` in place."""
+    for i in range(command.shape[0]):
+        for c in range(2):
+            step = command[i, c] - previous[i, c]
+            bounded = min(max(step, -max_step), max_step)
+            limited[i] = limited[i] or bounded != step
+            command[i, c] = previous[i, c] + bounded
 
 
 def tilt_of(thrust: np.ndarray) -> np.ndarray:

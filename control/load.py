@@ -110,6 +110,7 @@ class LoadController:
         self._inertia = np.array(model.inertia, dtype=float)
         self._kp_p, self._kd_p = gains.kp_position, gains.kd_position
         self._kp_a, self._kd_a = gains.kp_attitude, gains.kd_attitude
+        self._gains = np.stack([self._kp_p, self._kd_p, self._kp_a, self._kd_a])
 
     def reset(self) -> None:
         """Nothing to reset: the load law keeps no internal state."""
@@ -125,16 +126,46 @@ class LoadController:
             raise ModelError("load_controller.reference", reference, "must be a LoadReference")
         xi, eta, xi_dot, eta_dot = _states(position, attitude, velocity, rates)
         out = np.empty((7, 3))  # f, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta
-        if not _wrench(reference.position, reference.velocity, reference.acceleration,
-                       reference.attitude, reference.rate, reference.rate_dot, xi, eta, xi_dot,
-                       eta_dot, self._kp_p, self._kd_p, self._kp_a, self._kd_a, self._mass,
-                       self._gravity, self._inertia, out):
-            raise GimbalLockError("load_controller.attitude", eta,
-                                  "pitch at +-pi/2: the Euler-angle model is singular there")
+        self.fill(np.concatenate([xi, eta, xi_dot, eta_dot]),
+                  np.stack([reference.position, reference.velocity, reference.acceleration,
+                            reference.attitude, reference.rate, reference.rate_dot]), out)
         force, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta = out
         if external_force is not None:
             force -= finite_array("load_controller.external_force", external_force, (3,))
         return LoadCommand(force, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta)
+
+    def fill(self, load: np.ndarray, reference: np.ndarray, out: np.ndarray) -> None:
+        """``wrench`` for a closed loop, one compiled call on arrays it does not check.
+
+        Parameters
+        ----------
+        load : (12,)
+            The load's ``[xi, eta, xi_dot, eta_dot]`` (float64, finite).
+        reference : (6, 3)
+            Rows position, velocity, acceleration, attitude, rate, rate_dot (as
+            ``LoadReference``'s fields).
+        out : (7, 3)
+            Written: the rows ``f``, ``tau_w``, ``tau_eta``, ``v_xi``, ``v_eta``, ``e_xi``,
+            ``e_eta`` (as ``LoadCommand``'s fields).
+
+        Raises
+        ------
+        GimbalLockError
+            At |cos theta| < GIMBAL_TOLERANCE.
+        """
+        if not _wrench_rows(load, reference, self._gains, self._mass, self._gravity,
+                            self._inertia, out):
+            raise GimbalLockError("load_controller.attitude", load[3:6].copy(),
+                                  "pitch at +-pi/2: the Euler-angle model is singular there")
+
+
+@njit(cache=True)
+def _wrench_rows(load, ref, gains, mass, gravity, inertia, out):
+    """``_wrench`` on the load state ``(12,)``, the reference rows ``(6, 3)`` and the gains
+    ``(4, 3)`` (k_p^xi, k_d^xi, k_p^eta, k_d^eta)."""
+    return _wrench(ref[0], ref[1], ref[2], ref[3], ref[4], ref[5], load[0:3], load[3:6],
+                   load[6:9], load[9:12], gains[0], gains[1], gains[2], gains[3], mass,
+                   gravity, inertia, out)
 
 
 @njit(cache=True)

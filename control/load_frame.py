@@ -28,31 +28,21 @@ import math
 import numpy as np
 
 from dynamics.errors import ModelError
-from dynamics.rotations import E3, cross_rows, world_rate_map, world_rate_map_dot
+from dynamics.rotations import E3, cross_rows, world_rate_map
 from dynamics.validation import finite_array, non_negative, positive
 
 from .command import CommandFilter, FilteredCommand, FilterSpec
+from .load_frame_kernels import (
+    _blend_directions,
+    _heading_forces,
+    _load_rates,
+    _sample,
+    _world_references,
+)
 from .transition import blend, swung, transition_durations, turn_toward
-
-_E3_CROSS_T = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-"""``v @ _E3_CROSS_T = e3 x v`` row by row."""
-
-
-def _cross_t(w: np.ndarray) -> np.ndarray:
-    """``[w]_x^T`` ``(3, 3)``: ``v @ _cross_t(w) = w x v`` for rows ``v`` (one matmul)."""
-    x, y, z = float(w[0]), float(w[1]), float(w[2])
-    return np.array([[0.0, z, -y], [-z, 0.0, x], [y, -x, 0.0]])
-
 
 DEFAULT_BLEND_FORCE = 1.0
 """N: forces well below this barely turn a rope's direction (working tensions are ~8 N)."""
-
-
-def _hold_weight(magnitude: np.ndarray, slack_force: float) -> np.ndarray:
-    """The previous direction's weight in the blend: ``s`` for ``|F| >= s``, ``s (s / |F|)^2``
-    below (capped), ``(n,)``."""
-    ratio = slack_force / np.maximum(magnitude, 1e-6 * max(slack_force, 1e-300))
-    return slack_force * np.maximum(ratio * ratio, 1.0)
 
 
 def heading(yaw: float) -> np.ndarray:
@@ -85,6 +75,14 @@ class LoadFrameCommandGenerator:
         self._durations = np.ones(self.n)
         self._elapsed = np.inf  # no transition under way
         self._last = np.zeros((self.n, 3))  # the rope vectors flown at the last sample
+        self._until = 1.0  # the longest duration of the last transition (s)
+        f = self.filter
+        self._filter_coefficients = np.array([f._a00, f._a01, f._a10, f._a11, f._b0, f._b1,
+                                              f._inv_dt])
+        # the compiled sample's scratch: the load's rates, local forces, raw and filtered
+        # vectors
+        self._rates, self._local = np.zeros((2, 3)), np.zeros((self.n, 3))
+        self._raw_vectors, self._filtered = np.zeros((self.n, 3)), np.zeros((3, self.n, 3))
 
     # -- failure transitions (control.transition) ------------------------------------------
     def begin_transition(self, budget: np.ndarray, min_duration: float,
@@ -112,7 +110,7 @@ class LoadFrameCommandGenerator:
     @property
     def transition_active(self) -> bool:
         """Whether the last ``update`` flew a transition."""
-        return bool(self._elapsed <= self._durations.max())
+        return bool(self._elapsed <= self._until)
 
     @property
     def transition_durations(self) -> np.ndarray:
@@ -133,17 +131,14 @@ class LoadFrameCommandGenerator:
         direction: with a fixed weight the blend would turn it, sample by sample, onto the
         direction of the solver's residual force.
         """
-        local = forces @ heading(yaw)
-        if self.hold_slack:
-            weight = _hold_weight(np.sqrt(np.einsum("ij,ij->i", local, local)),
-                                  self.slack_force)
-            blended = local + weight[:, None] * self._directions
-        else:
-            blended = local + self.slack_force * self._directions
-        mags = np.sqrt(np.einsum("ij,ij->i", blended, blended))
-        ok = mags > 1e-12
-        new = np.where(ok[:, None], blended / np.where(ok, mags, 1.0)[:, None],
-                       self._directions)
+        local = np.empty((self.n, 3))
+        _heading_forces(np.array(forces, dtype=float), math.cos(yaw), math.sin(yaw), local)
+        return self._rope_vectors(local, lengths)
+
+    def _rope_vectors(self, local: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+        """``rope_vectors`` from the heading-frame forces ``local`` ``(n, 3)``."""
+        new = np.empty((self.n, 3))
+        _blend_directions(local, self._directions, self.slack_force, self.hold_slack, new)
         lengths = np.asarray(lengths, dtype=float)
         if self._anchor_step is not None:  # after a failure: the anchors move at most so fast
             new = turn_toward(self._directions, new, self._anchor_step / lengths)
@@ -191,17 +186,32 @@ class LoadFrameCommandGenerator:
         ``(3,)``; commanded ``acceleration``, ``yaw_acceleration`` and world
         ``angular_acceleration``; rope ``forces`` on the load ``(n, 3)``, ``lengths`` ``(n,)``.
         """
+        refs, points = np.empty((3, self.n, 3)), np.empty((self.n, 3))
+        self._advance(*(np.array(v, dtype=float) for v in (
+            position, velocity, rotation, yaw_rate, omega, acceleration, yaw_acceleration,
+            angular_acceleration, forces)), lengths, refs, points)
+        return FilteredCommand(refs[0], refs[1], refs[2]), points
+
+    def _advance(self, position: np.ndarray, velocity: np.ndarray, rotation: np.ndarray,
+                 yaw_rate: float, omega: np.ndarray, acceleration: np.ndarray,
+                 yaw_acceleration: float, angular_acceleration: np.ndarray,
+                 forces: np.ndarray, lengths: np.ndarray, refs: np.ndarray,
+                 points: np.ndarray) -> None:
+        """``update`` into ``refs`` ``(3, n, 3)`` and ``points`` ``(n, 3)``, through the
+        failure transitions (the compiled steps chained here)."""
         yaw = math.atan2(rotation[1, 0], rotation[0, 0])
-        head = heading(yaw)
+        c, s = math.cos(yaw), math.sin(yaw)
+        local = np.empty((self.n, 3))
+        _heading_forces(forces, c, s, local)
         if self._pending is not None:
-            self._align(forces @ head)
-        raw = self.rope_vectors(yaw, forces, lengths)
+            self._align(local)
+        raw = self._rope_vectors(local, lengths)
         if self._pending is None and self._swing is not None and swung(raw, self._raw,
                                                                        self._swing[1]):
             # a rope taut again in another direction: a new transition carries the swing
             self._pending = self._swing[0]
-            self._align(forces @ head)
-            raw = self.rope_vectors(yaw, forces, lengths)
+            self._align(local)
+            raw = self._rope_vectors(local, lengths)
         self._raw = raw
         if self._pending is not None:
             budget, shortest = self._pending
@@ -209,28 +219,19 @@ class LoadFrameCommandGenerator:
             self._start = self._last.copy()
             distance = np.sqrt(np.einsum("ij,ij->i", raw - self._start, raw - self._start))
             self._durations = transition_durations(distance, budget, max(shortest, self.dt))
+            self._until = float(self._durations.max())
             self._elapsed = 0.0
             self.filter.reset(raw)  # the anchor itself; the blend carries the move
         h = self.filter.update(raw)
-        if self._elapsed <= self._durations.max():
-            h = FilteredCommand(*blend(self._start, h.value, h.rate, h.acceleration,
-                                       self._elapsed, self._durations))
+        value, rate, accel = h.value, h.rate, h.acceleration
+        if self._elapsed <= self._until:
+            value, rate, accel = blend(self._start, value, rate, accel, self._elapsed,
+                                       self._durations)
             self._elapsed += self.dt
-        self._last = h.value
-        arm = self.tie_points @ rotation.T  # R p (n, 3)
-        rope = h.value @ head.T  # H h_f
-        rope_rate = h.rate @ head.T  # H h_f'
-        w_t = _cross_t(omega)
-        spin = arm @ w_t  # w x R p
-        turn = yaw_rate * (rope @ _E3_CROSS_T)  # psi' e3 x H h_f
-        ref_position = position + arm + rope
-        ref_velocity = velocity + spin + turn + rope_rate
-        ref_acceleration = (acceleration + arm @ _cross_t(angular_acceleration) + spin @ w_t
-                            + (yaw_acceleration * rope + yaw_rate * turn
-                               + 2.0 * yaw_rate * rope_rate) @ _E3_CROSS_T
-                            + h.acceleration @ head.T)
-        return (FilteredCommand(ref_position, ref_velocity, ref_acceleration),
-                position + arm + raw @ head.T)
+        self._last = value
+        _world_references(position, velocity, rotation, c, s, float(yaw_rate), omega,
+                          acceleration, float(yaw_acceleration), angular_acceleration,
+                          self.tie_points, value, rate, accel, raw, refs, points)
 
     # -- the generator interface the closed loop calls (shared with CommandGenerator) -------
     def start(self, load: np.ndarray, rotation: np.ndarray, forces: np.ndarray,
@@ -251,11 +252,48 @@ class LoadFrameCommandGenerator:
         controller's pseudo-controls ``v_position``, ``v_attitude`` (9) ``(3,)`` (the
         commanded accelerations), rope ``forces`` ``(n, 3)`` and ``lengths`` ``(n,)``: the
         filtered references and the raw (16) points, as ``update``."""
-        eta, eta_dot = load[3:6], load[9:12]
-        q = world_rate_map(eta)
-        omega = q @ eta_dot
-        alpha = q @ v_attitude + world_rate_map_dot(eta, eta_dot) @ eta_dot
-        # the heading frame turns at the world yaw rate omega_z (= psi' only when level)
-        return self.update(load[0:3], load[6:9], rotation, omega[2], omega, v_position,
-                           alpha[2], alpha, forces, lengths)
+        refs, points = np.empty((3, self.n, 3)), np.empty((self.n, 3))
+        self.step(*(np.array(v, dtype=float) for v in (load, rotation, v_position, v_attitude,
+                                                       forces, lengths)), refs, points)
+        return FilteredCommand(refs[0], refs[1], refs[2]), points
 
+    def step(self, load: np.ndarray, rotation: np.ndarray, v_position: np.ndarray,
+             v_attitude: np.ndarray, forces: np.ndarray, lengths: np.ndarray,
+             refs: np.ndarray, points: np.ndarray) -> None:
+        """``sample`` for a closed loop, into its buffers: one compiled call outside a
+        failure transition, on arrays the caller vouches for (float64, C-ordered, writable;
+        the arguments of ``sample``).
+
+        Parameters
+        ----------
+        load, rotation, v_position, v_attitude, forces, lengths
+            As in ``sample``.
+        refs : (3, n, 3)
+            Written: the filtered references' value, rate and acceleration.
+        points : (n, 3)
+            Written: the raw (16) points.
+
+        Raises
+        ------
+        ModelError
+            Naming ``lengths`` when one is not > 0, or the filter's command when it is not
+            finite.
+        """
+        if self._pending is None and self._swing is None and self._anchor_step is None \
+                and not self._elapsed <= self._until:
+            f = self.filter
+            if not _sample(load, rotation, v_position, v_attitude, forces, lengths,
+                           self.tie_points, self.slack_force, self.hold_slack,
+                           self._directions, self._filter_coefficients, f._value, f._rate,
+                           self._last, self._rates, self._local, self._raw_vectors,
+                           self._filtered, refs, points):
+                if np.all(lengths > 0):
+                    raise ModelError("filter.command", self._raw_vectors.copy(),
+                                     "contains NaN or infinity")
+                raise ModelError("lengths", lengths, f"must be {self.n} lengths > 0")
+            return
+        rates = self._rates  # w = Q eta_dot, alpha = Q v_eta + Q_dot eta_dot
+        _load_rates(load, v_attitude, rates)
+        # the heading frame turns at the world yaw rate omega_z (= psi' only when level)
+        self._advance(load[0:3], load[6:9], rotation, rates[0, 2], rates[0], v_position,
+                      rates[1, 2], rates[1], forces, lengths, refs, points)

@@ -24,7 +24,8 @@ Adaptive element, per channel (``control.adaptive``; defaults ``POSITION_ADAPTIV
 ``ATTITUDE_ADAPTIVE`` below): translation inputs ``(xi_r_ddot + v_PD, xi_dot)``, error
 ``(e_xi, e_xi_dot)``; rotation inputs ``(eta_r_ddot + v_PD, eta_dot)``, error ``(e_eta,
 e_eta_dot)``. Each sample the outputs come from the weights as they are, then both
-channels take one Euler step of (38) together (``AdaptiveBank``).
+channels take one Euler step of (38); the whole sample is one compiled call
+(``control.quad_kernels._control``).
 
 Saturation: rotor speeds squared outside ``[0, w_max^2]`` are flagged (``saturated``) and
 resolved with priorities thrust > roll/pitch > yaw (``torque_scale``), not by clipping each
@@ -50,11 +51,10 @@ from dynamics.errors import GimbalLockError, ModelError
 from dynamics.quadrotor import Quadrotor
 from dynamics.validation import finite_array, positive
 
-from .adaptive import AdaptiveBank, AdaptiveElement, AdaptiveParams
+from .adaptive import AdaptiveElement, AdaptiveParams
 from .command import CommandFilter, FilteredCommand, FilterSpec
-from .envelope import limit_thrust, slew_limit
 from .load import gain_vector
-from .quad_kernels import _attitude_command, _body_torque, _mix, _pd_errors, _trigonometry
+from .quad_kernels import GIMBAL, NOT_FINITE, _control
 
 
 @dataclass(frozen=True)
@@ -257,12 +257,23 @@ class QuadController:
         self._last_command = np.zeros((self.n, 3))
         self._errors = np.empty((2 * self.n, 6))  # rows: translation, then rotation
         self._e_xi, self._e_eta = self._errors[:self.n], self._errors[self.n:]
-        enabled = [el for el in (self.adaptive_position, self.adaptive_attitude)
-                   if el.params.enabled]
-        self._bank = AdaptiveBank(enabled) if len(enabled) == 2 and \
-            enabled[0].params.hidden == enabled[1].params.hidden else None
-        self._zero3 = np.zeros((self.n, 3))
-        self._zero3.setflags(write=False)
+        self._gains = np.stack([self._kp_xi, self._kd_xi, self._kp_eta, self._kd_eta])
+        f = self.attitude_filter
+        self._filter_coefficients = np.array([f._a00, f._a01, f._a10, f._a11, f._b0, f._b1,
+                                              f._inv_dt])
+        n = self.n
+        # the compiled sample's outputs (``step``): v_a and v (translation, rotation), Phi,
+        # |Phi|, eta_cmd, the filtered eta_r (value, rate, acceleration), tau_b, the mixer's
+        self._v_a, self._v = np.zeros((2, n, 3)), np.zeros((2, n, 3))
+        self._thrust_vec, self._thrust = np.zeros((n, 3)), np.zeros(n)
+        self._command, self._eta_r = np.zeros((n, 3)), np.zeros((3, n, 3))
+        self._torque, self._torque_scale = np.zeros((n, 3)), np.ones((n, 3))
+        self.rotor_speeds_sq = np.zeros((n, 4))
+        """The last sample's saturated squared rotor speeds ``(n, 4)`` (``step``'s buffer)."""
+        self.saturated = np.zeros((n, 4), dtype=np.bool_)
+        """The last sample's clipped rotors ``(n, 4)`` (``step``'s buffer)."""
+        self.envelope_clamped = np.zeros(n, dtype=np.bool_)
+        """Where the thrust envelope acted at the last sample ``(n,)`` (``step``'s buffer)."""
         # the mixer (22) as a matrix, read off the model's own mixer: w^2 = [u, tau] @ M^T
         self._mix_t = model.mixer(np.eye(4)[:, 0], np.eye(4)[:, 1:])
         self._max_speed_sq = float(model.max_rotor_speed) ** 2
@@ -290,6 +301,12 @@ class QuadController:
         self._rate_limited = False
         self._ready = True
 
+    @property
+    def output_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """The adaptive elements' output weights ``(W_xi, W_eta)``, each ``(n, n2 + 1, 3)``:
+        the live arrays (read them, do not write them; ``AdaptiveElement.W`` gives a copy)."""
+        return self.adaptive_position._W, self.adaptive_attitude._W
+
     def limit_tilt_rate(self, on: bool = True) -> None:
         """Bound the roll and pitch commands' rate by ``envelope.max_tilt_rate`` from the
         next ``update`` on (``on``) or stop (a failure response engages it at detection:
@@ -308,76 +325,79 @@ class QuadController:
             raise ModelError("quad_controller.reset", None, "call reset(...) before update")
         xi, eta, xi_dot, eta_dot, ref_x, ref_v, ref_a, force, yaw = self._inputs(
             position, attitude, velocity, rates, reference, rope_forces, yaw)
-        n = self.n
-        trig = self._trig  # cos, sin of (phi, theta, psi_r)
-        if not _trigonometry(eta, yaw, trig):
-            raise GimbalLockError("quad_controller.attitude", eta,
-                                  "pitch at +-pi/2: the Euler-angle model is singular there")
-        # -- translation (23)-(28), NOTES 4 ----------------------------------------------
-        e_xi, q_xi = self._e_xi, self._q_xi
-        v_hat = np.empty((n, 3))
-        _pd_errors(ref_x, xi, ref_v, xi_dot, ref_a, self._kp_xi, self._kd_xi, False, e_xi,
-                   q_xi, v_hat)
-        va_xi = self._adaptive_output(self.adaptive_position, q_xi)
-        v_xi = v_hat - va_xi
-        thrust_vec = self._mass * v_xi + force
-        thrust_vec[:, 2] += self._weight
-        clamped = self._clamp(thrust_vec)
-        # -- attitude command (NOTES 4 replacing (29)), (30)-(31) via the filter -----------
-        command, thrust = np.empty((n, 3)), np.empty(n)
-        _attitude_command(thrust_vec, yaw, trig, self.attitude_filter._value, command, thrust)
-        if self._rate_limited:
-            clamped = clamped | slew_limit(command, self._last_command, self._max_step)
-        self._last_command = command
-        eta_r = self.attitude_filter.update(command)
-        # -- attitude loop (31)-(32), NOTES 1-2 -------------------------------------------
-        e_eta, q_eta = self._e_eta, self._q_eta
-        v_hat_eta = np.empty((n, 3))
-        _pd_errors(eta_r.value, eta, eta_r.rate, eta_dot, eta_r.acceleration, self._kp_eta,
-                   self._kd_eta, True, e_eta, q_eta, v_hat_eta)
-        va_eta = self._adaptive_output(self.adaptive_attitude, q_eta)
-        v_eta = v_hat_eta - va_eta
-        torque = np.empty((n, 3))
-        _body_torque(trig, eta_dot, v_eta, self.model.inertia, torque)
-        # -- adaptation (38): one Euler step of both channels' weights ---------------------
-        if self._bank is not None:
-            self._bank.learn(self._errors)
-        else:
-            for element, errors in ((self.adaptive_position, e_xi),
-                                    (self.adaptive_attitude, e_eta)):
-                if element.params.enabled:
-                    element._learn(errors)
-        # -- mixer (22) and saturation ------------------------------------------------------
-        speeds_sq, saturated = np.empty((n, 4)), np.empty((n, 4), dtype=np.bool_)
-        torque_scale = np.empty((n, 3))
-        _mix(thrust, torque, self._mix_t, self._max_speed_sq, self._thrust_share, speeds_sq,
-             saturated, torque_scale)
+        self.step(np.concatenate([xi, eta, xi_dot, eta_dot], axis=1),
+                  np.stack([ref_x, ref_v, ref_a]), np.array(force, order="C"),
+                  np.array(yaw, order="C"))
+        v_a, v, eta_r = self._v_a, self._v, self._eta_r
         return QuadCommand(
-            rotor_speeds_sq=speeds_sq,
-            saturated=saturated,
-            torque_scale=torque_scale,
-            thrust=thrust,
-            thrust_vector=thrust_vec,
-            attitude_command=command,
-            attitude_reference=eta_r.value,
-            torque_body=torque,
-            adaptive_output=np.concatenate([va_xi, va_eta], axis=1),
-            position_error=e_xi[:, :3].copy(),
-            attitude_error=e_eta[:, :3].copy(),
-            envelope_clamped=clamped,
-            v_position=v_xi,
-            v_attitude=v_eta,
+            rotor_speeds_sq=self.rotor_speeds_sq.copy(),
+            saturated=self.saturated.copy(),
+            torque_scale=self._torque_scale.copy(),
+            thrust=self._thrust.copy(),
+            thrust_vector=self._thrust_vec.copy(),
+            attitude_command=self._command.copy(),
+            attitude_reference=eta_r[0].copy(),
+            torque_body=self._torque.copy(),
+            adaptive_output=np.concatenate([v_a[0], v_a[1]], axis=1),
+            position_error=self._e_xi[:, :3].copy(),
+            attitude_error=self._e_eta[:, :3].copy(),
+            envelope_clamped=self.envelope_clamped.copy(),
+            v_position=v[0].copy(),
+            v_attitude=v[1].copy(),
         )
 
-    def _adaptive_output(self, element: AdaptiveElement, q: np.ndarray) -> np.ndarray:
-        return element._forward(q) if element.params.enabled else self._zero3
+    def step(self, quads: np.ndarray, references: np.ndarray, rope_forces: np.ndarray,
+             yaw: np.ndarray) -> np.ndarray:
+        """``update`` for a closed loop: one compiled call (23)-(32) on arrays the caller
+        vouches for (float64, C-ordered, writable; only the outcome is checked), no
+        ``QuadCommand`` built. The results stay in the controller's buffers until the next
+        call (``rotor_speeds_sq``, ``saturated``, ``envelope_clamped``).
 
-    def _clamp(self, thrust_vec: np.ndarray) -> np.ndarray:
-        """Apply the thrust envelope to Phi ``(n, 3)`` in place; which rows changed ``(n,)``."""
-        clamped = limit_thrust(thrust_vec, self._min_lift, self._tan_tilt,
-                               self.envelope.max_thrust)
-        self.envelope_count += clamped
-        return clamped
+        Parameters
+        ----------
+        quads : (n, 12)
+            Each quad-rotor's ``[xi, eta, xi_dot, eta_dot]``.
+        references : (3, n, 3)
+            The filtered position references: value, rate, acceleration.
+        rope_forces : (n, 3)
+            F_i (on the LOAD).
+        yaw : (n,)
+            psi_r.
+
+        Returns
+        -------
+        (n, 4)
+            The saturated squared rotor speeds (the controller's buffer).
+
+        Raises
+        ------
+        GimbalLockError
+            When a pitch is at +-pi/2.
+        ModelError
+            When the attitude command is not finite.
+        """
+        a, b = self.adaptive_position, self.adaptive_attitude
+        f = self.attitude_filter
+        code = _control(
+            quads, references, rope_forces, yaw, self._gains, self._mass, self._weight,
+            self._min_lift, self._tan_tilt, self.envelope.max_thrust, self._rate_limited,
+            self._max_step, self._filter_coefficients, f._value, f._rate, self._last_command,
+            self.model.inertia, self._mix_t, self._max_speed_sq, self._thrust_share,
+            self._trig, self._errors, self._q_xi, self._q_eta,
+            a.enabled, a._inv_scale, a._V, a._W, a._alpha, a._q_bar, a._z, a._s_bar,
+            a._pb_rows, a._rates,
+            b.enabled, b._inv_scale, b._V, b._W, b._alpha, b._q_bar, b._z, b._s_bar,
+            b._pb_rows, b._rates,
+            self._v_a, self._v, self._thrust_vec, self._thrust, self._command, self._eta_r,
+            self._torque, self.rotor_speeds_sq, self.saturated, self._torque_scale,
+            self.envelope_clamped, self.envelope_count)
+        if code == GIMBAL:
+            raise GimbalLockError("quad_controller.attitude", quads[:, 3:6].copy(),
+                                  "pitch at +-pi/2: the Euler-angle model is singular there")
+        if code == NOT_FINITE:
+            raise ModelError("filter.command", self._command.copy(),
+                             "contains NaN or infinity")
+        return self.rotor_speeds_sq
 
     def _inputs(self, position, attitude, velocity, rates, reference, rope_forces, yaw):
         if not isinstance(reference, FilteredCommand):

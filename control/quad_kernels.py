@@ -1,7 +1,9 @@
 """The compiled per-sample steps of ``control.quad.QuadController`` (vectorised over the ``n``
 quad-rotors, writing into the controller's buffers): the trigonometry of the Euler angles,
 the errors (24) and pseudo-controls (26), (31), the attitude command of NOTES 4, the body
-torque (32) with NOTES 1-2, and the mixer (22) with its prioritised saturation."""
+torque (32) with NOTES 1-2, and the mixer (22) with its prioritised saturation; ``_control``
+chains them with the envelope, the attitude filter and the adaptive element into one sample
+(one compiled call per sample)."""
 
 from __future__ import annotations
 
@@ -11,6 +13,10 @@ import numpy as np
 from numba import njit
 
 from dynamics.rotations import GIMBAL_TOLERANCE
+
+from .adaptive import _forward_kernel, _learn_kernel
+from .command import _filter_step
+from .envelope import _limit_thrust, _slew_limit
 
 _TWO_PI = 2.0 * math.pi
 
@@ -155,6 +161,97 @@ def _mix(thrust, torque, mix_t, top, thrust_share, speeds, saturated, scale):
                 scale[i, 0] = scale[i, 1] = fit
             else:
                 scale[i, 2] = fit
+
+
+OK, GIMBAL, NOT_FINITE = 0, 1, 2
+"""Return codes of ``_control``: done, a pitch at gimbal lock, a non-finite attitude command."""
+
+
+@njit(cache=True)
+def _channel_output(enabled, q, inv_scale, V, W, alpha, q_bar, z, s_bar, v_hat, out):
+    """``v = v_hat - v_a`` (26), (31) into ``out`` ``(n, 3)``, with the adaptive element's
+    output ``v_a`` (37) (zero when the channel is disabled) into ``v_hat``'s place."""
+    if enabled:
+        _forward_kernel(q, inv_scale, V, W, alpha, q_bar, z, s_bar, out)
+    else:
+        out[:] = 0.0
+    for i in range(out.shape[0]):
+        for c in range(3):
+            va = out[i, c]
+            out[i, c] = v_hat[i, c] - va
+            v_hat[i, c] = va
+
+
+@njit(cache=True)
+def _control(quads, refs, force, yaw, gains, mass, weight, min_lift, tan_tilt, max_thrust,
+             rate_limited, max_step, filter_coefficients, filter_value, filter_rate,
+             last_command, inertia, mix_t, top, thrust_share, trig, errors, q_xi, q_eta,
+             xi_enabled, xi_scale, xi_V, xi_W, xi_alpha, xi_q_bar, xi_z, xi_s_bar, xi_pb,
+             xi_rates, eta_enabled, eta_scale, eta_V, eta_W, eta_alpha, eta_q_bar, eta_z,
+             eta_s_bar, eta_pb, eta_rates, v_a, v, thrust_vec, thrust, command, eta_r, torque,
+             speeds, saturated, torque_scale, clamped, envelope_count):
+    """One sample of ``QuadController`` (23)-(32) for ``n`` quad-rotors, into the buffers.
+
+    Inputs: ``quads`` ``(n, 12)`` rows ``[xi, eta, xi_dot, eta_dot]``; ``refs`` ``(3, n, 3)``
+    the filtered position references (value, rate, acceleration); ``force`` ``(n, 3)`` the
+    rope forces F_i on the load; ``yaw`` ``(n,)`` psi_r; ``gains`` ``(4, 3)`` rows k_p^xi,
+    k_d^xi, k_p^eta, k_d^eta. State updated in place: the attitude filter's ``filter_value``,
+    ``filter_rate`` ``(n, 3)`` (``filter_coefficients`` ``(7,)`` = a00, a01, a10, a11, b0,
+    b1, 1 / dt), ``last_command``, both channels' weights and ``envelope_count``. Outputs:
+    ``v_a`` ``(2, n, 3)``, ``v`` ``(2, n, 3)`` (v_xi, v_eta), Phi ``thrust_vec`` and ``thrust``,
+    ``command`` eta_cmd, ``eta_r`` ``(3, n, 3)``, ``torque`` tau_b, the mixer's ``speeds``,
+    ``saturated``, ``torque_scale`` and the envelope's ``clamped`` ``(n,)``. ``errors``
+    ``(2n, 6)`` holds e_xi then e_eta (24). Returns ``OK``, ``GIMBAL`` or ``NOT_FINITE``."""
+    n = quads.shape[0]
+    xi, eta = quads[:, 0:3], quads[:, 3:6]
+    xi_dot, eta_dot = quads[:, 6:9], quads[:, 9:12]
+    if not _trigonometry(eta, yaw, trig):
+        return GIMBAL
+    e_xi, e_eta = errors[:n], errors[n:]
+    # -- translation (23)-(28), NOTES 4 --------------------------------------------------
+    v_hat = v_a[0]
+    _pd_errors(refs[0], xi, refs[1], xi_dot, refs[2], gains[0], gains[1], False, e_xi, q_xi,
+               v_hat)
+    v_xi = v[0]
+    _channel_output(xi_enabled, q_xi, xi_scale, xi_V, xi_W, xi_alpha, xi_q_bar, xi_z,
+                    xi_s_bar, v_hat, v_xi)
+    for i in range(n):
+        for c in range(3):
+            thrust_vec[i, c] = mass * v_xi[i, c] + force[i, c]
+        thrust_vec[i, 2] += weight
+    _limit_thrust(thrust_vec, min_lift, tan_tilt, max_thrust, clamped)
+    for i in range(n):
+        envelope_count[i] += clamped[i]
+    # -- attitude command (NOTES 4 replacing (29)), (30)-(31) via the filter ---------------
+    _attitude_command(thrust_vec, yaw, trig, filter_value, command, thrust)
+    if rate_limited:
+        _slew_limit(command, last_command, max_step, clamped)
+    last_command[:] = command
+    eta_r[0] = filter_value
+    eta_r[1] = filter_rate
+    c = filter_coefficients
+    if not _filter_step(eta_r[0].reshape(-1), eta_r[1].reshape(-1), command.reshape(-1),
+                        c[0], c[1], c[2], c[3], c[4], c[5], c[6], filter_value.reshape(-1),
+                        filter_rate.reshape(-1), eta_r[2].reshape(-1)):
+        return NOT_FINITE
+    # -- attitude loop (31)-(32), NOTES 1-2 -----------------------------------------------
+    v_hat = v_a[1]
+    _pd_errors(eta_r[0], eta, eta_r[1], eta_dot, eta_r[2], gains[2], gains[3], True, e_eta,
+               q_eta, v_hat)
+    v_eta = v[1]
+    _channel_output(eta_enabled, q_eta, eta_scale, eta_V, eta_W, eta_alpha, eta_q_bar, eta_z,
+                    eta_s_bar, v_hat, v_eta)
+    _body_torque(trig, eta_dot, v_eta, inertia, torque)
+    # -- adaptation (38): one Euler step of each channel's weights --------------------------
+    if xi_enabled:
+        _learn_kernel(xi_W, xi_V, xi_q_bar, xi_z, xi_s_bar, e_xi, xi_pb, xi_rates[0],
+                      xi_rates[1], xi_rates[2], xi_rates[3], xi_rates[4])
+    if eta_enabled:
+        _learn_kernel(eta_W, eta_V, eta_q_bar, eta_z, eta_s_bar, e_eta, eta_pb, eta_rates[0],
+                      eta_rates[1], eta_rates[2], eta_rates[3], eta_rates[4])
+    # -- mixer (22) and saturation ------------------------------------------------------------
+    _mix(thrust, torque, mix_t, top, thrust_share, speeds, saturated, torque_scale)
+    return OK
 
 
 __all__: list[str] = []

@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from dynamics.validation import finite_array, finite_scalar, non_negative
 
@@ -84,13 +85,26 @@ class Helix:
 
     def __call__(self, t: float) -> LoadReference:
         t = finite_scalar("helix.t", t)
-        rho, om = self.radius, self.angular_rate
-        s, c = math.sin(om * t), math.cos(om * t)
-        return LoadReference.unchecked(  # finite: math on a finite t and finite parameters
-            position=np.array([rho * s, rho * c, self.climb_rate * t + self.start_height]),
-            velocity=np.array([rho * om * c, -rho * om * s, self.climb_rate]),
-            acceleration=np.array([-rho * om**2 * s, -rho * om**2 * c, 0.0]),
-            attitude=np.array([0.0, 0.0, om * t]),
-            rate=np.array([0.0, 0.0, om]),
-            rate_dot=np.zeros(3),
-        )
+        out = np.empty((6, 3))
+        self.fill(t, out)
+        # finite: math on a finite t and finite parameters
+        return LoadReference.unchecked(*(row.copy() for row in out))
+
+    def fill(self, t: float, out: np.ndarray) -> None:
+        """The pose at time ``t`` (s, finite: not checked) into the rows of ``out`` ``(6, 3)``:
+        position, velocity, acceleration, attitude, rate, rate_dot (a closed loop's path,
+        one compiled call)."""
+        _helix(t, self.radius, self.angular_rate, self.climb_rate, self.start_height, out)
+
+
+@njit(cache=True)
+def _helix(t, rho, om, climb, height, out):
+    """The Section 7 helix at ``t`` into ``out`` ``(6, 3)``: P_xi, P_eta and their first two
+    exact derivatives (rows as ``LoadReference``'s fields)."""
+    s, c = math.sin(om * t), math.cos(om * t)
+    out[0, 0], out[0, 1], out[0, 2] = rho * s, rho * c, climb * t + height
+    out[1, 0], out[1, 1], out[1, 2] = rho * om * c, -rho * om * s, climb
+    out[2, 0], out[2, 1], out[2, 2] = -rho * om**2 * s, -rho * om**2 * c, 0.0
+    out[3, 0], out[3, 1], out[3, 2] = 0.0, 0.0, om * t
+    out[4, 0], out[4, 1], out[4, 2] = 0.0, 0.0, om
+    out[5, 0], out[5, 1], out[5, 2] = 0.0, 0.0, 0.0

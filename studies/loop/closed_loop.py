@@ -37,7 +37,6 @@ from allocation import Allocation, AllocationProblem, Allocator
 from allocation.problem import batch_violations
 from control import (
     CommandGenerator,
-    FilteredCommand,
     FilterSpec,
     Helix,
     LoadController,
@@ -46,10 +45,7 @@ from control import (
     QuadGains,
 )
 from control.envelope import horizontal_budget
-from control.load import LoadCommand
 from control.load_frame import LoadFrameCommandGenerator
-from control.quad import QuadCommand
-from control.trajectory import LoadReference
 from control.transition import hanging_attitude
 from dynamics.errors import ModelError
 from dynamics.quadrotor import Quadrotor
@@ -58,6 +54,7 @@ from dynamics.ropes import ElasticRope, IdealRope
 from dynamics.rotations import (
     cross_rows,
     rotation,
+    rotation_into,
     thrust_attitude,
     world_rate_map,
 )
@@ -215,29 +212,50 @@ class ClosedLoop:
         attitudes, _ = thrust_attitude(thrust_vec, s.quad_control.yaw)
         rates = np.zeros((s.n, 3))
         self.quad_controller.reset(points, attitudes, velocities, rates)
-        return np.concatenate([load, np.column_stack([points, attitudes, velocities,
-                                                      rates]).ravel()])
+        x = np.concatenate([load, np.column_stack([points, attitudes, velocities,
+                                                   rates]).ravel()])
+        self._start_buffers(x)
+        return x
+
+    def _start_buffers(self, x: np.ndarray) -> None:
+        """The buffers each sample's stages write (one set per run) and the ``Sample`` that
+        shows them."""
+        s, n, ctrl = self.scenario, self.scenario.n, self.quad_controller
+        self._ref, self._aim, self._cmd = np.zeros((6, 3)), np.zeros((6, 3)), np.zeros((7, 3))
+        self._rot, self._forces = np.eye(3), np.zeros((n, 3))
+        self._refs, self._points = np.zeros((3, n, 3)), np.zeros((n, 3))
+        self._yaw = np.full(n, float(s.quad_control.yaw))
+        self._rest_lengths = np.full(n, float(self.rest_length))
+        self._hang = s.failure_response.uses("hang") and bool(s.failures)
+        self._measured = s.quad_control.rope_feedforward == "measured"
+        self._dt, self._lag = s.simulation.dt, s.allocation.force_lag
+        self._limit = s.simulation.divergence_limit
+        self._sample = Sample(0, 0.0, x, self._ref, self._cmd, None, self._forces, self._refs,
+                              self._points, self._forces, ctrl.rotor_speeds_sq, ctrl.saturated,
+                              ctrl.envelope_clamped, None, ctrl.output_weights)
 
     # -- one sample of Figure 2 -----------------------------------------------------------
     def sample(self, k: int, x: np.ndarray, timer: StageTimer) -> tuple[Sample, np.ndarray]:
         """Sample ``k`` from state ``x``: every stage once, each lap timed. Returns the
-        sample and the state one ``dt`` later."""
-        t = k * self.scenario.simulation.dt
-        ref, cmd = self.wrench(t, x)
+        sample (the loop's buffers: see ``Sample``) and the state one ``dt`` later."""
+        t = k * self._dt
+        cmd = self.wrench(t, x)
         timer.lap(k, WRENCH)
         result, forces, rot, active = self.allocate(t, x, cmd)
         timer.lap(k, ALLOCATE)
         self._respond(active, forces)
-        refs, points = self.command(x, rot, cmd, forces)
+        refs, _ = self.command(x, rot, cmd, forces)
         timer.lap(k, COMMAND)
         applied = self.plant.forces(t, x, forces)
-        qcmd, weights = self.quads(x, refs, applied, forces)
+        speeds_sq = self.quads(x, refs, applied, forces)
         timer.lap(k, QUADS)
-        x_next = self.plant.step(t, x, self.scenario.simulation.dt, qcmd.rotor_speeds_sq,
-                                 forces)
+        x_next = self.plant.step(t, x, self._dt, speeds_sq, forces)
         timer.lap(k, PLANT)
-        return Sample(k, t, x, ref, cmd, result, forces, refs, points, applied, qcmd, active,
-                      weights, bool(self.generator.transition_active)), x_next
+        sample = self._sample
+        sample.k, sample.t, sample.x, sample.allocation = k, t, x, result
+        sample.applied, sample.active = applied, active
+        sample.transition = self.generator.transition_active
+        return sample, x_next
 
     def _respond(self, active: np.ndarray | None, forces: np.ndarray) -> None:
         """The failure response at a detection (the allocation's agents changed): the
@@ -258,38 +276,41 @@ class ClosedLoop:
         if response.uses("envelope"):
             self.quad_controller.limit_tilt_rate()
 
-    def wrench(self, t: float, x: np.ndarray) -> tuple[LoadReference, LoadCommand]:
-        """The load reference at ``t`` and the load controller's wrench (6)-(9); raises
-        ``ModelError`` when the load error exceeds ``simulation.divergence_limit``."""
-        load = x[:12]
-        ref = self.trajectory(t)
-        err = float(np.linalg.norm(ref.position - load[0:3]))
-        limit = self.scenario.simulation.divergence_limit
-        if err > limit:
-            raise ModelError("load position error", err,
-                             f"exceeds simulation.divergence_limit = {limit}")
+    def wrench(self, t: float, x: np.ndarray) -> np.ndarray:
+        """The load reference at ``t`` (into the sample's ``reference`` rows) and the load
+        controller's wrench (6)-(9), returned as the rows ``(7, 3)`` of
+        ``control.load.LoadCommand``'s fields; raises ``ModelError`` when the load error
+        exceeds ``simulation.divergence_limit``."""
+        load, ref, cmd = x[:12], self._ref, self._cmd
+        self.trajectory.fill(t, ref)
         aim = ref
-        if self.scenario.failure_response.uses("hang"):
+        if self._hang:
             active = self.failures.active(t)
             if active is not None and not active.all():
-                aim = LoadReference.unchecked(ref.position, ref.velocity, ref.acceleration,
-                                              *hanging_attitude(load[3:6], load[9:12],
-                                                                ref.attitude, ref.rate,
-                                                                ref.rate_dot))
-        return ref, self.load_controller.wrench(load[0:3], load[3:6], load[6:9], load[9:12],
-                                                aim)
+                aim = self._aim
+                aim[:3] = ref[:3]
+                aim[3:] = hanging_attitude(load[3:6], load[9:12], ref[3], ref[4], ref[5])
+        e = ref[0] - load[0:3]
+        err = math.sqrt(e.dot(e))
+        if err > self._limit:
+            raise ModelError("load position error", err,
+                             f"exceeds simulation.divergence_limit = {self._limit}")
+        self.load_controller.fill(load, aim, cmd)
+        return cmd
 
-    def allocate(self, t: float, x: np.ndarray, cmd: LoadCommand
+    def allocate(self, t: float, x: np.ndarray, cmd: np.ndarray
                  ) -> tuple[Allocation, np.ndarray, np.ndarray, np.ndarray | None]:
-        """(10)-(15): the allocator's answer for this sample's rotation and wrench, and the
-        forces to fly ``(n, 3)`` (the allocator's own fallback when it found none; after the
-        force lag). Returns ``(allocation, forces, R (3, 3), active (n,) or None)``."""
-        rot = rotation(x[3:6])
+        """(10)-(15): the allocator's answer for this sample's rotation and wrench ``cmd``
+        ``(7, 3)`` (rows f, tau_w first), and the forces to fly ``(n, 3)`` (the allocator's
+        own fallback when it found none; after the force lag). Returns ``(allocation,
+        forces, R (3, 3), active (n,) or None)``."""
+        rot = self._rot
+        rotation_into(x[3:6], rot)
         active = self.failures.active(t)
         base = self._problem
         if self._carried is not None and active is not None and not active.all():
             base = self._carried  # a failure was detected: the survivors' carrier cones
-        force, torque = cmd.force, cmd.torque
+        force, torque = cmd[0], cmd[1]
         if self._tied is not None and active is not None and not active.all():
             # a failed carrier still tied to the load (its motors stopped, its elastic rope
             # intact) pulls on it: the survivors allocate the rest of the wrench
@@ -301,39 +322,37 @@ class ClosedLoop:
         result = self.solver.solve(problem)
         # found, or degraded: this sample's own answer; else the allocator's own fallback
         forces = result.forces if result.usable else self.solver.fallback(problem)
-        lag = self.scenario.allocation.force_lag
-        if lag > 0.0:  # the ropes' forces follow the allocation with a lag
-            smooth = self.scenario.simulation.dt / (lag + self.scenario.simulation.dt)
+        if self._lag > 0.0:  # the ropes' forces follow the allocation with a lag
+            smooth = self._dt / (self._lag + self._dt)
             self._held = self._held + smooth * (forces - self._held)
             forces = self._held if active is None else self._held * active[:, None]
-        return result, forces, rot, active
+        flown = self._forces
+        flown[:] = forces
+        return result, flown, rot, active
 
-    def command(self, x: np.ndarray, rot: np.ndarray, cmd: LoadCommand,
-                forces: np.ndarray) -> tuple[FilteredCommand, np.ndarray]:
-        """The command generator C: filtered quad-rotor references and the raw (16) points,
-        with each rope's length for its force (its rest length plus the stretch)."""
-        lengths = self.rest_length + self.compliance * np.sqrt(
-            np.einsum("ij,ij->i", forces, forces))
+    def command(self, x: np.ndarray, rot: np.ndarray, cmd: np.ndarray,
+                forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The command generator C: the filtered quad-rotor references ``(3, n, 3)`` (value,
+        rate, acceleration) and the raw (16) points ``(n, 3)``, with each rope's length for
+        its force (its rest length plus the stretch); ``cmd`` the wrench rows ``(7, 3)``."""
+        lengths = self._rest_lengths  # ideal ropes: l_i, whatever the force
+        if self.compliance > 0.0:
+            lengths = self.rest_length + self.compliance * np.sqrt(
+                np.einsum("ij,ij->i", forces, forces))
         if self._parked is not None:  # failed agents clear the survivors' space
             lengths = lengths + self._parked
-        return self.generator.sample(x[:12], rot, cmd.v_position, cmd.v_attitude, forces,
-                                     lengths)
+        self.generator.step(x[:12], rot, cmd[3], cmd[4], forces, lengths, self._refs,
+                            self._points)
+        return self._refs, self._points
 
-    def quads(self, x: np.ndarray, refs: FilteredCommand, applied: np.ndarray,
-              forces: np.ndarray) -> tuple[QuadCommand, tuple[np.ndarray, ...]]:
-        """The quad-rotor controllers (23)-(32) with the adaptive element, fed forward the
-        measured or the allocated rope forces; their command and the adaptive weights."""
-        n = self.scenario.n
-        quads = x[12:].reshape(n, 12)
-        qc = self.scenario.quad_control
-        feedforward = applied if qc.rope_feedforward == "measured" else forces
-        ctrl = self.quad_controller
-        qcmd = ctrl.update(quads[:, 0:3], quads[:, 3:6], quads[:, 6:9], quads[:, 9:12], refs,
-                           feedforward, qc.yaw)
-        xi_el, eta_el = ctrl.adaptive_position, ctrl.adaptive_attitude
-        weights = (xi_el.weight_norms()[0], eta_el.weight_norms()[0], xi_el.first_weights(),
-                   eta_el.first_weights())
-        return qcmd, weights
+    def quads(self, x: np.ndarray, refs: np.ndarray, applied: np.ndarray,
+              forces: np.ndarray) -> np.ndarray:
+        """The quad-rotor controllers (23)-(32) with the adaptive element, tracking ``refs``
+        ``(3, n, 3)``, fed forward the measured or the allocated rope forces; their squared
+        rotor speeds ``(n, 4)``."""
+        feedforward = applied if self._measured else forces
+        return self.quad_controller.step(x[12:].reshape(self.scenario.n, 12), refs,
+                                         feedforward, self._yaw)
 
 
 def transition_budget(loop: ClosedLoop, forces: np.ndarray) -> np.ndarray:

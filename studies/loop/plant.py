@@ -21,15 +21,22 @@ class FailureSchedule:
     def __init__(self, scenario: Scenario):
         self.n = scenario.n
         self.events = tuple(scenario.failures)
+        self._last: tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
 
     def masks(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(rope_intact, motor_ok, active)`` ``(n,)`` bool at time ``t``."""
+        """``(rope_intact, motor_ok, active)`` ``(n,)`` bool at time ``t`` (read-only: the
+        masks of the last time asked are kept, a sample asks several times)."""
+        if self._last is not None and self._last[0] == t:
+            return self._last[1]
         intact, motor, active = (np.ones(self.n, dtype=bool) for _ in range(3))
         for event in self.events:
             if t >= event.time:
                 (intact if event.kind == "rope_cut" else motor)[event.agent] = False
             if t >= event.time + event.detection_delay:
                 active[event.agent] = False
+        for mask in (intact, motor, active):
+            mask.setflags(write=False)
+        self._last = (t, (intact, motor, active))
         return intact, motor, active
 
     def active(self, t: float) -> np.ndarray | None:

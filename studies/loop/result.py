@@ -33,6 +33,7 @@ import pandas as pd
 from ..errors import ScenarioError
 from ..files import json_text
 from ..location import Location
+from .log import ANGLES, AXES, SimulationLog
 from .run_files import (
     TIMESERIES,
     WEIGHTS,
@@ -44,146 +45,8 @@ from .run_files import (
 )
 from .timer import STAGES
 
-AXES = ("x", "y", "z")
-ANGLES = ("phi", "theta", "psi")
-
-
-class SimulationLog:
-    """Preallocated per-sample records of one run of ``steps`` samples with ``n`` agents."""
-
-    def __init__(self, steps: int, n: int, hidden: int):
-        self.steps, self.n, self.count = steps, n, 0
-        z = np.zeros
-        self.t = z(steps)
-        self.load = z((steps, 12))
-        self.load_ref = z((steps, 6))
-        self.wrench = z((steps, 6))
-        self.quads = z((steps, n, 12))
-        self.quad_ref = z((steps, n, 3))
-        self.rope_point = z((steps, n, 3))
-        self.allocated = z((steps, n, 3))
-        self.applied = z((steps, n, 3))
-        self.active = np.ones((steps, n), dtype=bool)
-        self.rotor = z((steps, n, 4))
-        self.saturated = np.zeros((steps, n), dtype=np.int8)
-        self.envelope = np.zeros((steps, n), dtype=bool)
-        self.transition = np.zeros(steps, dtype=bool)
-        self.w_norm = z((steps, n, 2))
-        self.w_first = z((steps, 2, hidden + 1, 3))
-        """Output-layer weights W_xi, W_eta of quad-rotor 1 (Fig. 5, 6 of the paper)."""
-        self.status = np.empty(steps, dtype=object)
-        self.iterations = np.zeros(steps, dtype=np.int32)
-        self.objective = z(steps)
-        self.equality = z(steps)
-        self.sphere = z(steps)
-        self.alloc_time = z(steps)
-        self.control_time = z(steps)
-        self.dynamics_time = z(steps)
-        self.stage_time = z((steps, 6))
-        """Wall seconds per sample of each stage of ``studies.timer.STAGES``."""
-
-    def record(self, sample: Any) -> None:
-        """Store one sample of the loop (a ``studies.simulate.Sample``) in row ``sample.k``
-        and count it."""
-        k = sample.k
-        x, ref, cmd, result, qcmd = sample.x, sample.reference, sample.wrench, \
-            sample.allocation, sample.quad
-        self.t[k] = sample.t
-        self.load[k] = x[:12]
-        self.load_ref[k, :3] = ref.position
-        self.load_ref[k, 3:] = ref.attitude
-        self.wrench[k, :3] = cmd.force
-        self.wrench[k, 3:] = cmd.torque
-        self.quads[k] = x[12:].reshape(self.n, 12)
-        self.quad_ref[k] = sample.references.value
-        self.rope_point[k] = sample.points
-        self.allocated[k] = sample.forces
-        self.applied[k] = sample.applied
-        if sample.active is not None:
-            self.active[k] = sample.active
-        self.rotor[k] = np.sqrt(qcmd.rotor_speeds_sq)
-        self.saturated[k] = qcmd.saturated.sum(axis=1)
-        self.envelope[k] = qcmd.envelope_clamped
-        self.transition[k] = sample.transition
-        w_xi, w_eta, first_xi, first_eta = sample.weights
-        self.w_norm[k, :, 0] = w_xi
-        self.w_norm[k, :, 1] = w_eta
-        self.w_first[k, 0] = first_xi
-        self.w_first[k, 1] = first_eta
-        self.status[k] = str(result.status)
-        self.iterations[k] = result.iterations
-        self.objective[k] = result.objective
-        self.count = k + 1
-
-    def set_times(self, timer: Any) -> None:
-        """Take the per-sample stage times of a ``StageTimer``: ``stage_time`` ``(steps, 6)``
-        and the ``alloc_time``, ``control_time`` (wrench + command + quads) and
-        ``dynamics_time`` (plant) columns."""
-        self.stage_time = timer.times[:self.steps].copy()
-        self.alloc_time[:] = timer.total("allocate")
-        self.control_time[:] = timer.total("wrench", "command", "quads")
-        self.dynamics_time[:] = timer.total("plant")
-
-    def trim(self) -> None:
-        """Drop the rows never reached (after a divergence)."""
-        k = self.count
-        for name, value in vars(self).items():
-            if isinstance(value, np.ndarray) and value.shape[:1] == (self.steps,):
-                setattr(self, name, value[:k])
-        self.steps = k
-
-    def frame(self) -> pd.DataFrame:
-        """The tidy time-series table described in the module docstring."""
-        k = self.count
-        cols: dict[str, Any] = {"t": self.t[:k]}
-        load = self.load[:k]
-        for j, name in enumerate(AXES + ANGLES):
-            cols[f"load_{name}"] = load[:, j]
-        for j, name in enumerate(("vx", "vy", "vz", "dphi", "dtheta", "dpsi")):
-            cols[f"load_{name}"] = load[:, 6 + j]
-        for j, name in enumerate(AXES + ANGLES):
-            cols[f"ref_{name}"] = self.load_ref[:k, j]
-        cols["load_pos_err"] = np.linalg.norm(self.load_ref[:k, :3] - load[:, :3], axis=1)
-        cols["load_att_err"] = np.linalg.norm(self.load_ref[:k, 3:] - load[:, 3:6], axis=1)
-        for j, name in enumerate(("fx", "fy", "fz", "tx", "ty", "tz")):
-            cols[f"wrench_{name}"] = self.wrench[:k, j]
-        for i in range(self.n):
-            q = self.quads[:k, i]
-            tag = f"q{i + 1}"
-            for j, name in enumerate(AXES + ANGLES):
-                cols[f"{tag}_{name}"] = q[:, j]
-            for j, name in enumerate(("vx", "vy", "vz", "dphi", "dtheta", "dpsi")):
-                cols[f"{tag}_{name}"] = q[:, 6 + j]
-            for j, name in enumerate(AXES):
-                cols[f"{tag}_ref_{name}"] = self.quad_ref[:k, i, j]
-            for j, name in enumerate(AXES):
-                cols[f"{tag}_rope_{name}"] = self.rope_point[:k, i, j]
-            cols[f"{tag}_err"] = np.linalg.norm(self.quad_ref[:k, i] - q[:, :3], axis=1)
-            cols[f"{tag}_geom_err"] = np.linalg.norm(self.rope_point[:k, i] - q[:, :3], axis=1)
-            for j in range(4):
-                cols[f"{tag}_w{j + 1}"] = self.rotor[:k, i, j]
-            cols[f"{tag}_sat"] = self.saturated[:k, i]
-            cols[f"{tag}_env"] = self.envelope[:k, i]
-            cols[f"{tag}_Wxi"] = self.w_norm[:k, i, 0]
-            cols[f"{tag}_Weta"] = self.w_norm[:k, i, 1]
-        for i in range(self.n):
-            for j, name in enumerate(AXES):
-                cols[f"F{i + 1}_{name}"] = self.allocated[:k, i, j]
-            cols[f"F{i + 1}"] = np.linalg.norm(self.allocated[:k, i], axis=1)
-            for j, name in enumerate(AXES):
-                cols[f"T{i + 1}_{name}"] = self.applied[:k, i, j]
-            cols[f"T{i + 1}"] = np.linalg.norm(self.applied[:k, i], axis=1)
-            cols[f"active{i + 1}"] = self.active[:k, i]
-        cols["transition"] = self.transition[:k]
-        cols["alloc_status"] = self.status[:k].astype(str)
-        cols["alloc_iterations"] = self.iterations[:k]
-        cols["alloc_time"] = self.alloc_time[:k]
-        cols["alloc_objective"] = self.objective[:k]
-        cols["alloc_equality"] = self.equality[:k]
-        cols["alloc_sphere"] = self.sphere[:k]
-        cols["control_time"] = self.control_time[:k]
-        cols["dynamics_time"] = self.dynamics_time[:k]
-        return pd.DataFrame(cols)
+__all__ = ["ANGLES", "AXES", "SimulationLog", "SimulationResult", "summarize", "weights_array",
+           "weights_frame"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -7,41 +7,64 @@ from dataclasses import dataclass
 import numpy as np
 
 from allocation import Allocation
-from control import FilteredCommand
-from control.load import LoadCommand
-from control.quad import QuadCommand
-from control.trajectory import LoadReference
 
 
 @dataclass(slots=True)
 class Sample:
     """What one sample of the loop produced (``SimulationLog.record`` takes it).
 
-    ``x`` the state at ``t`` ``(12 (n + 1),)``; ``reference`` the load's; ``wrench`` the load
-    controller's command (6)-(9); ``allocation`` the allocator's answer; ``forces`` the rope
-    forces the loop flew ``(n, 3)`` (the allocation, its fallback, after the force lag);
-    ``references`` the filtered quad-rotor references and ``points`` the raw (16) points
-    ``(n, 3)``; ``applied`` the forces the ropes applied to the load ``(n, 3)``; ``quad`` the
-    quad-rotor controller's command; ``active`` the agents the allocator counted on
-    ``(n,)`` or ``None``; ``weights`` the adaptive elements' ``(|W_xi| (n,), |W_eta| (n,),
-    W_xi[0], W_eta[0])`` after this sample's learning step.
+    The arrays are the loop's own buffers, rewritten at the next sample: copy what you keep.
+
+    Attributes
+    ----------
+    k, t : int, float
+        The sample and its time (s).
+    x : (12 (n + 1),)
+        The state at ``t``.
+    reference : (6, 3)
+        The load's reference: rows position, velocity, acceleration, attitude, rate,
+        rate_dot (``control.LoadReference``'s fields).
+    wrench : (7, 3)
+        The load controller's command (6)-(9): rows f, tau_w, tau_eta, v_xi, v_eta, e_xi,
+        e_eta (``control.load.LoadCommand``'s fields).
+    allocation : Allocation
+        The allocator's answer.
+    forces : (n, 3)
+        The rope forces the loop flew (the allocation, its fallback, after the force lag).
+    references : (3, n, 3)
+        The filtered quad-rotor references: value, rate, acceleration.
+    points : (n, 3)
+        The raw (16) points.
+    applied : (n, 3)
+        The forces the ropes applied to the load.
+    rotor_speeds_sq, saturated : (n, 4)
+        The quad-rotor controller's squared rotor speeds and which of them it clipped.
+    envelope_clamped : (n,)
+        Where the thrust envelope acted.
+    active : (n,) or None
+        The agents the allocator counted on.
+    weights : ((n, n2 + 1, 3), (n, n2 + 1, 3))
+        The adaptive elements' output weights W_xi, W_eta after this sample's learning step.
+    transition : bool
+        Whether the command generator flew a failure transition this sample.
     """
 
     k: int
     t: float
     x: np.ndarray
-    reference: LoadReference
-    wrench: LoadCommand
-    allocation: Allocation
+    reference: np.ndarray
+    wrench: np.ndarray
+    allocation: Allocation | None
     forces: np.ndarray
-    references: FilteredCommand
+    references: np.ndarray
     points: np.ndarray
     applied: np.ndarray
-    quad: QuadCommand
+    rotor_speeds_sq: np.ndarray
+    saturated: np.ndarray
+    envelope_clamped: np.ndarray
     active: np.ndarray | None
-    weights: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    weights: tuple[np.ndarray, np.ndarray]
     transition: bool = False
-    """Whether the command generator flew a failure transition this sample."""
 
 
 __all__ = ["Sample"]
