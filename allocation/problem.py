@@ -195,10 +195,10 @@ class AllocationProblem:
         puts a tie point inside the sphere does NOT raise: the new problem carries the reason
         in ``defect`` (and allocators answer it with the ``ill-posed`` status).
         """
-        n = self.n
-        rot = np.array(rotation, dtype=float)
+        n = self.tie_points.shape[0]
         force = np.asarray(force, dtype=float)
         torque = np.asarray(torque, dtype=float)
+        rot = np.asarray(rotation, dtype=float)
         if rot.shape != (3, 3):
             raise AllocationError("rotation", rotation, f"has shape {rot.shape}, expected (3, 3)")
         for name, vec in (("force", force), ("torque", torque)):
@@ -210,10 +210,9 @@ class AllocationProblem:
             mask = _mask(active, n)
             if np.array_equal(mask, self.mask):
                 mask = self.mask
-        arms, axes, wrench = np.empty((n, 3)), np.empty((n, 3)), np.empty(6)
-        norms, slack = np.empty(n), np.empty(n)
+        data = np.empty(15 + 8 * n)  # R, wrench, arms, axes, norms, slack (one allocation)
         code, bad = _geometry(self.tie_points, rot, force, torque, self.sphere_height,
-                              self.sphere_radius, arms, axes, norms, slack, wrench)
+                              self.sphere_radius, data)
         if code == _NOT_FINITE:
             name = ("rotation" if not np.isfinite(rot).all() else
                     "force" if not np.isfinite(force).all() else "torque")
@@ -222,6 +221,9 @@ class AllocationProblem:
         if code == _NOT_ROTATION:
             raise AllocationError("rotation", rotation, "is not a proper rotation matrix "
                                   "(R^T R = I, det R = +1)")
+        data.setflags(write=False)  # and so every view below
+        wrench = data[9:15]
+        norms = data[15 + 6 * n:15 + 7 * n]
         new = object.__new__(AllocationProblem)
         fields = new.__dict__
         fields.update(self.__dict__)
@@ -231,10 +233,12 @@ class AllocationProblem:
             for name in ("bounded", "all_active"):
                 if name in self.__dict__:
                     fields[name] = self.__dict__[name]
-        for value in (rot, arms, axes, norms, slack, wrench, mask):
-            value.setflags(write=False)
-        fields.update(rotation=rot, force=wrench[:3], torque=wrench[3:], arms=arms, axes=axes,
-                      axis_norms=norms, cone_slack=slack, wrench=wrench, mask=mask,
+        else:
+            mask.setflags(write=False)
+        fields.update(rotation=data[0:9].reshape(3, 3), force=wrench[:3], torque=wrench[3:],
+                      arms=data[15:15 + 3 * n].reshape(n, 3),
+                      axes=data[15 + 3 * n:15 + 6 * n].reshape(n, 3), axis_norms=norms,
+                      cone_slack=data[15 + 7 * n:], wrench=wrench, mask=mask,
                       active=None if active is None else mask, defect=None)
         if code == _ILL_POSED:
             fields["defect"] = (

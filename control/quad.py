@@ -51,10 +51,10 @@ from dynamics.errors import GimbalLockError, ModelError
 from dynamics.quadrotor import Quadrotor
 from dynamics.validation import finite_array, positive
 
+from . import quad_kernels as qk
 from .adaptive import AdaptiveElement, AdaptiveParams
 from .command import CommandFilter, FilteredCommand, FilterSpec
 from .load import gain_vector
-from .quad_kernels import GIMBAL, NOT_FINITE, _control
 
 
 @dataclass(frozen=True)
@@ -249,37 +249,37 @@ class QuadController:
         self._mass, self._weight = float(model.mass), float(model.mass * model.gravity)
         self._min_lift = envelope.min_lift_fraction * self._weight
         self._tan_tilt = math.tan(envelope.max_tilt)
-        self._trig = np.empty((2, self.n, 3))
         self._kp_xi, self._kd_xi = gains.kp_position.copy(), gains.kd_position.copy()
         self._kp_eta, self._kd_eta = gains.kp_attitude.copy(), gains.kd_attitude.copy()
-        self._max_step = envelope.max_tilt_rate * self.dt
-        self._rate_limited = False
-        self._last_command = np.zeros((self.n, 3))
-        self._errors = np.empty((2 * self.n, 6))  # rows: translation, then rotation
-        self._e_xi, self._e_eta = self._errors[:self.n], self._errors[self.n:]
         self._gains = np.stack([self._kp_xi, self._kd_xi, self._kp_eta, self._kd_eta])
-        f = self.attitude_filter
-        self._filter_coefficients = np.array([f._a00, f._a01, f._a10, f._a11, f._b0, f._b1,
-                                              f._inv_dt])
+        self._max_step = envelope.max_tilt_rate * self.dt
+        # the mixer (22) as a matrix, read off the model's own mixer: w^2 = [u, tau] @ M^T
+        self._mix_t = model.mixer(np.eye(4)[:, 0], np.eye(4)[:, 1:])
+        self._max_speed_sq = float(model.max_rotor_speed) ** 2
+        self._thrust_share = float(self._mix_t[0, 0])  # w_j^2 per newton of thrust, 1/(4 B)
+        f, a, b = self.attitude_filter, self.adaptive_position, self.adaptive_attitude
+        self._params = np.zeros(qk.PARAMS)  # the compiled sample's numbers (quad_kernels)
+        self._params[:qk.FILTER] = (
+            self._mass, self._weight, self._min_lift, self._tan_tilt, envelope.max_thrust,
+            self._max_step, self._max_speed_sq, self._thrust_share, a._alpha, b._alpha, 0.0,
+            float(a.enabled), float(b.enabled))
+        self._params[qk.FILTER:] = (f._a00, f._a01, f._a10, f._a11, f._b0, f._b1, f._inv_dt)
         n = self.n
-        # the compiled sample's outputs (``step``): v_a and v (translation, rotation), Phi,
-        # |Phi|, eta_cmd, the filtered eta_r (value, rate, acceleration), tau_b, the mixer's
-        self._v_a, self._v = np.zeros((2, n, 3)), np.zeros((2, n, 3))
-        self._thrust_vec, self._thrust = np.zeros((n, 3)), np.zeros(n)
-        self._command, self._eta_r = np.zeros((n, 3)), np.zeros((3, n, 3))
-        self._torque, self._torque_scale = np.zeros((n, 3)), np.ones((n, 3))
+        # the compiled sample's buffers (``step``): the rows of quad_kernels.VECTORS, |Phi|,
+        # the trigonometry, the errors (rows: translation, then rotation), the networks' inputs
+        self._vectors = np.zeros((qk.VECTORS, n, 3))
+        self._vectors[qk.TORQUE_SCALE] = 1.0
+        self._thrust = np.zeros(n)
+        self._trig = np.empty((2, n, 3))
+        self._errors = np.empty((2 * n, 6))
+        self._e_xi, self._e_eta = self._errors[:n], self._errors[n:]
+        self._inputs_q = np.empty((2, n, self.N_INPUTS))
         self.rotor_speeds_sq = np.zeros((n, 4))
         """The last sample's saturated squared rotor speeds ``(n, 4)`` (``step``'s buffer)."""
         self.saturated = np.zeros((n, 4), dtype=np.bool_)
         """The last sample's clipped rotors ``(n, 4)`` (``step``'s buffer)."""
         self.envelope_clamped = np.zeros(n, dtype=np.bool_)
         """Where the thrust envelope acted at the last sample ``(n,)`` (``step``'s buffer)."""
-        # the mixer (22) as a matrix, read off the model's own mixer: w^2 = [u, tau] @ M^T
-        self._mix_t = model.mixer(np.eye(4)[:, 0], np.eye(4)[:, 1:])
-        self._max_speed_sq = float(model.max_rotor_speed) ** 2
-        self._thrust_share = float(self._mix_t[0, 0])  # w_j^2 per newton of thrust, 1/(4 B)
-        self._q_xi = np.empty((self.n, self.N_INPUTS))
-        self._q_eta = np.empty((self.n, self.N_INPUTS))
         self._ready = False
         self.envelope_count = np.zeros(self.n, dtype=np.int64)
 
@@ -294,11 +294,11 @@ class QuadController:
         att = finite_array("quad_controller.attitude", attitude, shape)
         rat = finite_array("quad_controller.rates", rates, shape)
         self.attitude_filter.reset(att, rat)
-        self._last_command = att.copy()
+        self._vectors[qk.LAST_COMMAND] = att
         self.adaptive_position.reset()
         self.adaptive_attitude.reset()
         self.envelope_count = np.zeros(self.n, dtype=np.int64)
-        self._rate_limited = False
+        self._params[qk.RATE_LIMITED] = 0.0
         self._ready = True
 
     @property
@@ -311,7 +311,7 @@ class QuadController:
         """Bound the roll and pitch commands' rate by ``envelope.max_tilt_rate`` from the
         next ``update`` on (``on``) or stop (a failure response engages it at detection:
         in nominal flight a rate limit inside the position loop only adds lag)."""
-        self._rate_limited = bool(on) and self._max_step < math.inf
+        self._params[qk.RATE_LIMITED] = float(bool(on) and self._max_step < math.inf)
 
     # -- one sample -----------------------------------------------------------------------
     def update(self, position: np.ndarray, attitude: np.ndarray, velocity: np.ndarray,
@@ -328,22 +328,22 @@ class QuadController:
         self.step(np.concatenate([xi, eta, xi_dot, eta_dot], axis=1),
                   np.stack([ref_x, ref_v, ref_a]), np.array(force, order="C"),
                   np.array(yaw, order="C"))
-        v_a, v, eta_r = self._v_a, self._v, self._eta_r
+        vec = self._vectors
         return QuadCommand(
             rotor_speeds_sq=self.rotor_speeds_sq.copy(),
             saturated=self.saturated.copy(),
-            torque_scale=self._torque_scale.copy(),
+            torque_scale=vec[qk.TORQUE_SCALE].copy(),
             thrust=self._thrust.copy(),
-            thrust_vector=self._thrust_vec.copy(),
-            attitude_command=self._command.copy(),
-            attitude_reference=eta_r[0].copy(),
-            torque_body=self._torque.copy(),
-            adaptive_output=np.concatenate([v_a[0], v_a[1]], axis=1),
+            thrust_vector=vec[qk.PHI].copy(),
+            attitude_command=vec[qk.COMMAND].copy(),
+            attitude_reference=vec[qk.ETA_R].copy(),
+            torque_body=vec[qk.TORQUE].copy(),
+            adaptive_output=np.concatenate([vec[qk.V_A], vec[qk.V_A + 1]], axis=1),
             position_error=self._e_xi[:, :3].copy(),
             attitude_error=self._e_eta[:, :3].copy(),
             envelope_clamped=self.envelope_clamped.copy(),
-            v_position=v[0].copy(),
-            v_attitude=v[1].copy(),
+            v_position=vec[qk.V].copy(),
+            v_attitude=vec[qk.V + 1].copy(),
         )
 
     def step(self, quads: np.ndarray, references: np.ndarray, rope_forces: np.ndarray,
@@ -378,24 +378,18 @@ class QuadController:
         """
         a, b = self.adaptive_position, self.adaptive_attitude
         f = self.attitude_filter
-        code = _control(
-            quads, references, rope_forces, yaw, self._gains, self._mass, self._weight,
-            self._min_lift, self._tan_tilt, self.envelope.max_thrust, self._rate_limited,
-            self._max_step, self._filter_coefficients, f._value, f._rate, self._last_command,
-            self.model.inertia, self._mix_t, self._max_speed_sq, self._thrust_share,
-            self._trig, self._errors, self._q_xi, self._q_eta,
-            a.enabled, a._inv_scale, a._V, a._W, a._alpha, a._q_bar, a._z, a._s_bar,
-            a._pb_rows, a._rates,
-            b.enabled, b._inv_scale, b._V, b._W, b._alpha, b._q_bar, b._z, b._s_bar,
-            b._pb_rows, b._rates,
-            self._v_a, self._v, self._thrust_vec, self._thrust, self._command, self._eta_r,
-            self._torque, self.rotor_speeds_sq, self.saturated, self._torque_scale,
-            self.envelope_clamped, self.envelope_count)
-        if code == GIMBAL:
+        code = qk._control(
+            quads, references, rope_forces, yaw, self._params, self._gains, self.model.inertia,
+            self._mix_t, f._value, f._rate, self.envelope_count, self._trig, self._errors,
+            self._inputs_q, a._inv_scale, a._V, a._W, a._q_bar, a._z, a._s_bar, a._pb_rows,
+            a._rates, b._inv_scale, b._V, b._W, b._q_bar, b._z, b._s_bar, b._pb_rows, b._rates,
+            self._vectors, self._thrust, self.rotor_speeds_sq, self.saturated,
+            self.envelope_clamped)
+        if code == qk.GIMBAL:
             raise GimbalLockError("quad_controller.attitude", quads[:, 3:6].copy(),
                                   "pitch at +-pi/2: the Euler-angle model is singular there")
-        if code == NOT_FINITE:
-            raise ModelError("filter.command", self._command.copy(),
+        if code == qk.NOT_FINITE:
+            raise ModelError("filter.command", self._vectors[qk.COMMAND].copy(),
                              "contains NaN or infinity")
         return self.rotor_speeds_sq
 

@@ -166,6 +166,20 @@ def _mix(thrust, torque, mix_t, top, thrust_share, speeds, saturated, scale):
 OK, GIMBAL, NOT_FINITE = 0, 1, 2
 """Return codes of ``_control``: done, a pitch at gimbal lock, a non-finite attitude command."""
 
+(MASS, WEIGHT, MIN_LIFT, TAN_TILT, MAX_THRUST, MAX_STEP, TOP, SHARE, XI_ALPHA, ETA_ALPHA,
+ RATE_LIMITED, XI_ON, ETA_ON, FILTER) = range(14)
+"""Entries of ``_control``'s ``params``: m_q, m_q g, the envelope's floor, tan(max_tilt),
+max_thrust and command step, w_max^2, 1 / (4 B_o), each channel's sigmoid slope, the flags
+(1.0 or 0.0) of the rate limit and of each channel, then the attitude filter's a00, a01,
+a10, a11, b0, b1, 1 / dt (7 entries from ``FILTER``)."""
+PARAMS = FILTER + 7
+
+V_A, V, PHI, COMMAND, ETA_R, TORQUE, TORQUE_SCALE, LAST_COMMAND = 0, 2, 4, 5, 6, 9, 10, 11
+"""Rows of ``_control``'s ``vectors`` ``(12, n, 3)``: v_a (translation, rotation), v (the
+same), Phi, eta_cmd, eta_r (value, rate, acceleration), tau_b, the torque scale, and the last
+sample's (limited) eta_cmd (state)."""
+VECTORS = 12
+
 
 @njit(cache=True)
 def _channel_output(enabled, q, inv_scale, V, W, alpha, q_bar, z, s_bar, v_hat, out):
@@ -183,25 +197,23 @@ def _channel_output(enabled, q, inv_scale, V, W, alpha, q_bar, z, s_bar, v_hat, 
 
 
 @njit(cache=True)
-def _control(quads, refs, force, yaw, gains, mass, weight, min_lift, tan_tilt, max_thrust,
-             rate_limited, max_step, filter_coefficients, filter_value, filter_rate,
-             last_command, inertia, mix_t, top, thrust_share, trig, errors, q_xi, q_eta,
-             xi_enabled, xi_scale, xi_V, xi_W, xi_alpha, xi_q_bar, xi_z, xi_s_bar, xi_pb,
-             xi_rates, eta_enabled, eta_scale, eta_V, eta_W, eta_alpha, eta_q_bar, eta_z,
-             eta_s_bar, eta_pb, eta_rates, v_a, v, thrust_vec, thrust, command, eta_r, torque,
-             speeds, saturated, torque_scale, clamped, envelope_count):
+def _control(quads, refs, force, yaw, params, gains, inertia, mix_t, filter_value,
+             filter_rate, envelope_count, trig, errors, q, xi_scale, xi_V, xi_W, xi_q_bar,
+             xi_z, xi_s_bar, xi_pb, xi_rates, eta_scale, eta_V, eta_W, eta_q_bar, eta_z,
+             eta_s_bar, eta_pb, eta_rates, vectors, thrust, speeds, saturated, clamped):
     """One sample of ``QuadController`` (23)-(32) for ``n`` quad-rotors, into the buffers.
 
     Inputs: ``quads`` ``(n, 12)`` rows ``[xi, eta, xi_dot, eta_dot]``; ``refs`` ``(3, n, 3)``
     the filtered position references (value, rate, acceleration); ``force`` ``(n, 3)`` the
-    rope forces F_i on the load; ``yaw`` ``(n,)`` psi_r; ``gains`` ``(4, 3)`` rows k_p^xi,
-    k_d^xi, k_p^eta, k_d^eta. State updated in place: the attitude filter's ``filter_value``,
-    ``filter_rate`` ``(n, 3)`` (``filter_coefficients`` ``(7,)`` = a00, a01, a10, a11, b0,
-    b1, 1 / dt), ``last_command``, both channels' weights and ``envelope_count``. Outputs:
-    ``v_a`` ``(2, n, 3)``, ``v`` ``(2, n, 3)`` (v_xi, v_eta), Phi ``thrust_vec`` and ``thrust``,
-    ``command`` eta_cmd, ``eta_r`` ``(3, n, 3)``, ``torque`` tau_b, the mixer's ``speeds``,
-    ``saturated``, ``torque_scale`` and the envelope's ``clamped`` ``(n,)``. ``errors``
-    ``(2n, 6)`` holds e_xi then e_eta (24). Returns ``OK``, ``GIMBAL`` or ``NOT_FINITE``."""
+    rope forces F_i on the load; ``yaw`` ``(n,)`` psi_r; ``params`` ``(PARAMS,)`` as named
+    above; ``gains`` ``(4, 3)`` rows k_p^xi, k_d^xi, k_p^eta, k_d^eta; the model's
+    ``inertia`` and mixer ``mix_t``. State updated in place: the attitude filter's
+    ``filter_value``, ``filter_rate`` ``(n, 3)``, ``envelope_count``, both channels' weights
+    and ``vectors[LAST_COMMAND]``. Outputs: the rows of ``vectors`` (above), ``thrust``
+    ``(n,)``, the mixer's ``speeds``, ``saturated`` ``(n, 4)`` and the envelope's ``clamped``
+    ``(n,)``. Scratch: ``trig`` ``(2, n, 3)``, ``errors`` ``(2n, 6)`` (e_xi then e_eta (24))
+    and the networks' inputs ``q`` ``(2, n, 6)``. Returns ``OK``, ``GIMBAL`` or
+    ``NOT_FINITE``."""
     n = quads.shape[0]
     xi, eta = quads[:, 0:3], quads[:, 3:6]
     xi_dot, eta_dot = quads[:, 6:9], quads[:, 9:12]
@@ -209,48 +221,51 @@ def _control(quads, refs, force, yaw, gains, mass, weight, min_lift, tan_tilt, m
         return GIMBAL
     e_xi, e_eta = errors[:n], errors[n:]
     # -- translation (23)-(28), NOTES 4 --------------------------------------------------
-    v_hat = v_a[0]
-    _pd_errors(refs[0], xi, refs[1], xi_dot, refs[2], gains[0], gains[1], False, e_xi, q_xi,
-               v_hat)
-    v_xi = v[0]
-    _channel_output(xi_enabled, q_xi, xi_scale, xi_V, xi_W, xi_alpha, xi_q_bar, xi_z,
-                    xi_s_bar, v_hat, v_xi)
+    _pd_errors(refs[0], xi, refs[1], xi_dot, refs[2], gains[0], gains[1], False, e_xi, q[0],
+               vectors[V_A])
+    v_xi = vectors[V]
+    _channel_output(params[XI_ON] > 0.0, q[0], xi_scale, xi_V, xi_W, params[XI_ALPHA],
+                    xi_q_bar, xi_z, xi_s_bar, vectors[V_A], v_xi)
+    thrust_vec, mass, weight = vectors[PHI], params[MASS], params[WEIGHT]
     for i in range(n):
         for c in range(3):
             thrust_vec[i, c] = mass * v_xi[i, c] + force[i, c]
         thrust_vec[i, 2] += weight
-    _limit_thrust(thrust_vec, min_lift, tan_tilt, max_thrust, clamped)
+    _limit_thrust(thrust_vec, params[MIN_LIFT], params[TAN_TILT], params[MAX_THRUST], clamped)
     for i in range(n):
         envelope_count[i] += clamped[i]
     # -- attitude command (NOTES 4 replacing (29)), (30)-(31) via the filter ---------------
+    command, last = vectors[COMMAND], vectors[LAST_COMMAND]
     _attitude_command(thrust_vec, yaw, trig, filter_value, command, thrust)
-    if rate_limited:
-        _slew_limit(command, last_command, max_step, clamped)
-    last_command[:] = command
-    eta_r[0] = filter_value
-    eta_r[1] = filter_rate
-    c = filter_coefficients
-    if not _filter_step(eta_r[0].reshape(-1), eta_r[1].reshape(-1), command.reshape(-1),
-                        c[0], c[1], c[2], c[3], c[4], c[5], c[6], filter_value.reshape(-1),
-                        filter_rate.reshape(-1), eta_r[2].reshape(-1)):
+    if params[RATE_LIMITED] > 0.0:
+        _slew_limit(command, last, params[MAX_STEP], clamped)
+    last[:] = command
+    value, rate, accel = vectors[ETA_R], vectors[ETA_R + 1], vectors[ETA_R + 2]
+    value[:] = filter_value
+    rate[:] = filter_rate
+    f = FILTER
+    if not _filter_step(value.reshape(-1), rate.reshape(-1), command.reshape(-1), params[f],
+                        params[f + 1], params[f + 2], params[f + 3], params[f + 4],
+                        params[f + 5], params[f + 6], filter_value.reshape(-1),
+                        filter_rate.reshape(-1), accel.reshape(-1)):
         return NOT_FINITE
     # -- attitude loop (31)-(32), NOTES 1-2 -----------------------------------------------
-    v_hat = v_a[1]
-    _pd_errors(eta_r[0], eta, eta_r[1], eta_dot, eta_r[2], gains[2], gains[3], True, e_eta,
-               q_eta, v_hat)
-    v_eta = v[1]
-    _channel_output(eta_enabled, q_eta, eta_scale, eta_V, eta_W, eta_alpha, eta_q_bar, eta_z,
-                    eta_s_bar, v_hat, v_eta)
-    _body_torque(trig, eta_dot, v_eta, inertia, torque)
+    _pd_errors(value, eta, rate, eta_dot, accel, gains[2], gains[3], True, e_eta, q[1],
+               vectors[V_A + 1])
+    v_eta = vectors[V + 1]
+    _channel_output(params[ETA_ON] > 0.0, q[1], eta_scale, eta_V, eta_W, params[ETA_ALPHA],
+                    eta_q_bar, eta_z, eta_s_bar, vectors[V_A + 1], v_eta)
+    _body_torque(trig, eta_dot, v_eta, inertia, vectors[TORQUE])
     # -- adaptation (38): one Euler step of each channel's weights --------------------------
-    if xi_enabled:
+    if params[XI_ON] > 0.0:
         _learn_kernel(xi_W, xi_V, xi_q_bar, xi_z, xi_s_bar, e_xi, xi_pb, xi_rates[0],
                       xi_rates[1], xi_rates[2], xi_rates[3], xi_rates[4])
-    if eta_enabled:
+    if params[ETA_ON] > 0.0:
         _learn_kernel(eta_W, eta_V, eta_q_bar, eta_z, eta_s_bar, e_eta, eta_pb, eta_rates[0],
                       eta_rates[1], eta_rates[2], eta_rates[3], eta_rates[4])
     # -- mixer (22) and saturation ------------------------------------------------------------
-    _mix(thrust, torque, mix_t, top, thrust_share, speeds, saturated, torque_scale)
+    _mix(thrust, vectors[TORQUE], mix_t, params[TOP], params[SHARE], speeds, saturated,
+         vectors[TORQUE_SCALE])
     return OK
 
 

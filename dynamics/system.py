@@ -208,32 +208,45 @@ class CoupledSystem:
         elif rope_forces.flags.writeable:  # the kernel takes them read-only (one compilation)
             rope_forces = rope_forces.view()
             rope_forces.setflags(write=False)
-        kernel.hold(rotor_speeds_sq, rope_forces,
-                    ones if rope_intact is None else rope_intact.astype(float),
-                    ones if motor_ok is None else motor_ok.astype(float), self._elastic,
-                    self._max_speed_sq, self._unmix, self._weight, self._stiff, self._damp,
-                    self._thrust, self._torque, self._base, self._held_forces,
-                    self._held_stiff, self._held_damp)
-        return self._rk4(t, x, dt, substeps)
-
-    def _rk4(self, t: float, x: np.ndarray, dt: float, substeps: int) -> np.ndarray:
-        table = self._no_table
-        if self._wind_kind == kernel.TABLE:
-            h = dt / substeps
-            table = np.array([[self.wind.force(t + k * h + c * h) for c in (0.0, 0.5, 1.0)]
-                              for k in range(substeps)])
+        intact = ones if rope_intact is None else rope_intact.astype(float)
+        motor = ones if motor_ok is None else motor_ok.astype(float)
         out = np.empty_like(x)
-        code = kernel.rk4(t, x, dt, substeps, self._wind_kind, self._gust, table,
-                          self._elastic, self._thrust, self._torque, self._base,
-                          self._held_forces, self._held_stiff, self._held_damp, self._rest,
-                          self.tie_points, self._inv_mass, self._inertia, self._inv_inertia,
-                          self._wind_mask, out)
+        code = kernel.advance(
+            rotor_speeds_sq, rope_forces, intact, motor, self._elastic,
+            self._max_speed_sq, self._unmix, self._weight, self._stiff, self._damp,
+            self._thrust, self._torque, self._base, self._held_forces, self._held_stiff,
+            self._held_damp, t, x, dt, substeps, self._wind_kind, self._gust,
+            self._wind_table(t, dt, substeps), self._rest, self.tie_points, self._inv_mass,
+            self._inertia, self._inv_inertia, self._wind_mask, out)
+        return self._checked(code, out, t, dt)
+
+    def _wind_table(self, t: float, dt: float, substeps: int) -> np.ndarray:
+        """The wind force at each RK4 stage time ``(substeps, 3, 3)`` for a wind that is not a
+        Gaussian gust (a placeholder otherwise)."""
+        if self._wind_kind != kernel.TABLE:
+            return self._no_table
+        h = dt / substeps
+        return np.array([[self.wind.force(t + k * h + c * h) for c in (0.0, 0.5, 1.0)]
+                         for k in range(substeps)])
+
+    def _checked(self, code: int, out: np.ndarray, t: float, dt: float) -> np.ndarray:
+        """``out`` after an RK4 step that returned ``code``; raises on gimbal lock or a
+        non-finite state."""
         if code == kernel.GIMBAL:
             self._raise_gimbal(out)
         if code == kernel.NOT_FINITE:
             raise ModelError("x", out, f"became non-finite in a step of dt={dt:g} s from "
                              f"t={t:g} s (unstable: reduce dt or raise substeps)")
         return out
+
+    def _rk4(self, t: float, x: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+        out = np.empty_like(x)
+        code = kernel.rk4(t, x, dt, substeps, self._wind_kind, self._gust,
+                          self._wind_table(t, dt, substeps), self._elastic, self._thrust,
+                          self._torque, self._base, self._held_forces, self._held_stiff,
+                          self._held_damp, self._rest, self.tie_points, self._inv_mass,
+                          self._inertia, self._inv_inertia, self._wind_mask, out)
+        return self._checked(code, out, t, dt)
 
     def tie_points_world(self, x: np.ndarray | SystemState) -> tuple[np.ndarray, np.ndarray]:
         """``(positions (n, 3), velocities (n, 3))`` of the tie points, world frame:

@@ -262,3 +262,17 @@ def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, thrust, torque, bas
         if not math.isfinite(cur[j]):
             return NOT_FINITE
     return OK
+
+
+@njit(cache=True)
+def advance(rotor_speeds_sq, rope_forces, intact, motor, elastic, max_speed_sq, unmix, weight,
+            stiffness, damping, thrust, torque, base, held_forces, stiff, damp, t, x, dt,
+            substeps, wind_kind, gust, table, rest, tie, inv_mass, inertia, inv_inertia,
+            wind_mask, out):
+    """``hold`` then ``rk4``: one sample of a closed loop in one call (the arguments are
+    theirs). Returns ``rk4``'s code."""
+    hold(rotor_speeds_sq, rope_forces, intact, motor, elastic, max_speed_sq, unmix, weight,
+         stiffness, damping, thrust, torque, base, held_forces, stiff, damp)
+    return rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, thrust, torque, base,
+               held_forces, stiff, damp, rest, tie, inv_mass, inertia, inv_inertia, wind_mask,
+               out)
