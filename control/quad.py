@@ -246,23 +246,20 @@ class QuadController:
         self.adaptive_attitude = AdaptiveElement(
             adaptive_params[1], gains.kp_attitude, gains.kd_attitude, self.n, self.dt,
             self.N_INPUTS)
-        self._mass, self._weight = float(model.mass), float(model.mass * model.gravity)
-        self._min_lift = envelope.min_lift_fraction * self._weight
-        self._tan_tilt = math.tan(envelope.max_tilt)
-        self._kp_xi, self._kd_xi = gains.kp_position.copy(), gains.kd_position.copy()
-        self._kp_eta, self._kd_eta = gains.kp_attitude.copy(), gains.kd_attitude.copy()
-        self._gains = np.stack([self._kp_xi, self._kd_xi, self._kp_eta, self._kd_eta])
+        weight = float(model.mass * model.gravity)
+        self._gains = np.stack([gains.kp_position, gains.kd_position, gains.kp_attitude,
+                                gains.kd_attitude])  # rows k_p^xi, k_d^xi, k_p^eta, k_d^eta
         self._max_step = envelope.max_tilt_rate * self.dt
         # the mixer (22) as a matrix, read off the model's own mixer: w^2 = [u, tau] @ M^T
         self._mix_t = model.mixer(np.eye(4)[:, 0], np.eye(4)[:, 1:])
-        self._max_speed_sq = float(model.max_rotor_speed) ** 2
-        self._thrust_share = float(self._mix_t[0, 0])  # w_j^2 per newton of thrust, 1/(4 B)
         f, a, b = self.attitude_filter, self.adaptive_position, self.adaptive_attitude
         self._params = np.zeros(qk.PARAMS)  # the compiled sample's numbers (quad_kernels)
         self._params[:qk.FILTER] = (
-            self._mass, self._weight, self._min_lift, self._tan_tilt, envelope.max_thrust,
-            self._max_step, self._max_speed_sq, self._thrust_share, a._alpha, b._alpha, 0.0,
-            float(a.enabled), float(b.enabled))
+            float(model.mass), weight, envelope.min_lift_fraction * weight,
+            math.tan(envelope.max_tilt), envelope.max_thrust, self._max_step,
+            float(model.max_rotor_speed) ** 2,
+            float(self._mix_t[0, 0]),  # w_j^2 per newton of thrust, 1/(4 B)
+            a._alpha, b._alpha, 0.0, float(a.enabled), float(b.enabled))
         self._params[qk.FILTER:] = (f._a00, f._a01, f._a10, f._a11, f._b0, f._b1, f._inv_dt)
         n = self.n
         # the compiled sample's buffers (``step``): the rows of quad_kernels.VECTORS, |Phi|,
@@ -274,12 +271,11 @@ class QuadController:
         self._errors = np.empty((2 * n, 6))
         self._e_xi, self._e_eta = self._errors[:n], self._errors[n:]
         self._inputs_q = np.empty((2, n, self.N_INPUTS))
+        # the last sample's squared rotor speeds, clipped rotors, and where the thrust
+        # envelope acted (``step``'s results)
         self.rotor_speeds_sq = np.zeros((n, 4))
-        """The last sample's saturated squared rotor speeds ``(n, 4)`` (``step``'s buffer)."""
         self.saturated = np.zeros((n, 4), dtype=np.bool_)
-        """The last sample's clipped rotors ``(n, 4)`` (``step``'s buffer)."""
         self.envelope_clamped = np.zeros(n, dtype=np.bool_)
-        """Where the thrust envelope acted at the last sample ``(n,)`` (``step``'s buffer)."""
         self._ready = False
         self.envelope_count = np.zeros(self.n, dtype=np.int64)
 
@@ -350,31 +346,20 @@ class QuadController:
              yaw: np.ndarray) -> np.ndarray:
         """``update`` for a closed loop: one compiled call (23)-(32) on arrays the caller
         vouches for (float64, C-ordered, writable; only the outcome is checked), no
-        ``QuadCommand`` built. The results stay in the controller's buffers until the next
-        call (``rotor_speeds_sq``, ``saturated``, ``envelope_clamped``).
-
-        Parameters
-        ----------
-        quads : (n, 12)
-            Each quad-rotor's ``[xi, eta, xi_dot, eta_dot]``.
-        references : (3, n, 3)
-            The filtered position references: value, rate, acceleration.
-        rope_forces : (n, 3)
-            F_i (on the LOAD).
-        yaw : (n,)
-            psi_r.
+        ``QuadCommand``. ``quads`` ``(n, 12)`` rows ``[xi, eta, xi_dot, eta_dot]``,
+        ``references`` ``(3, n, 3)`` the filtered position references (value, rate,
+        acceleration), ``rope_forces`` F_i ``(n, 3)`` (on the LOAD), ``yaw`` psi_r ``(n,)``.
 
         Returns
         -------
         (n, 4)
-            The saturated squared rotor speeds (the controller's buffer).
+            The saturated squared rotor speeds: the buffer ``rotor_speeds_sq``, which, like
+            ``saturated`` and ``envelope_clamped``, holds until the next call.
 
         Raises
         ------
-        GimbalLockError
-            When a pitch is at +-pi/2.
-        ModelError
-            When the attitude command is not finite.
+        GimbalLockError, ModelError
+            At a pitch of +-pi/2; when the attitude command is not finite.
         """
         a, b = self.adaptive_position, self.adaptive_attitude
         f = self.attitude_filter

@@ -34,7 +34,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from allocation import Allocation, AllocationProblem, Allocator
-from allocation.problem import batch_violations
 from control import (
     CommandGenerator,
     FilterSpec,
@@ -44,7 +43,6 @@ from control import (
     QuadController,
     QuadGains,
 )
-from control.envelope import horizontal_budget
 from control.load_frame import LoadFrameCommandGenerator
 from control.transition import hanging_attitude
 from dynamics.errors import ModelError
@@ -64,7 +62,13 @@ from dynamics.wind import GaussianGust
 from ..errors import DivergenceError, ScenarioError
 from ..scenario.model import Scenario
 from .allocators import resolve_allocator
-from .models import adaptive_params, quadrotor, thrust_envelope, warn_unphysical_inertia
+from .models import (
+    adaptive_params,
+    quadrotor,
+    thrust_envelope,
+    transition_budget,
+    warn_unphysical_inertia,
+)
 from .plant import FailureSchedule, LoopPlant, failure_masks
 from .result import SimulationLog, SimulationResult, summarize
 from .sample import Sample
@@ -270,7 +274,9 @@ class ClosedLoop:
         if response.uses("park"):
             self._parked = np.where(active, 0.0, response.park_distance)
         if response.uses("transition"):
-            self.generator.begin_transition(transition_budget(self, forces),
+            budget = transition_budget(response, self.quad_controller.envelope,
+                                       self.quad_model, forces)
+            self.generator.begin_transition(budget,
                                             response.transition_min_duration,
                                             response.swing_speed, response.anchor_speed)
         if response.uses("envelope"):
@@ -290,12 +296,14 @@ class ClosedLoop:
                 aim = self._aim
                 aim[:3] = ref[:3]
                 aim[3:] = hanging_attitude(load[3:6], load[9:12], ref[3], ref[4], ref[5])
-        e = ref[0] - load[0:3]
-        err = math.sqrt(e.dot(e))
-        if err > self._limit:
-            raise ModelError("load position error", err,
-                             f"exceeds simulation.divergence_limit = {self._limit}")
-        self.load_controller.fill(load, aim, cmd)
+        try:
+            self.load_controller.fill(load, aim, cmd)
+        finally:  # e_xi = xi_r - xi, written even at gimbal lock: a diverged run says so
+            e = cmd[5]
+            err = math.sqrt(e.dot(e))
+            if err > self._limit:
+                raise ModelError("load position error", err,
+                                 f"exceeds simulation.divergence_limit = {self._limit}")
         return cmd
 
     def allocate(self, t: float, x: np.ndarray, cmd: np.ndarray
@@ -355,18 +363,6 @@ class ClosedLoop:
                                          feedforward, self._yaw)
 
 
-def transition_budget(loop: ClosedLoop, forces: np.ndarray) -> np.ndarray:
-    """Each survivor's acceleration budget (m/s^2) ``(n,)`` for a failure transition: the
-    ``transition_budget`` share of its horizontal room inside the envelope while it holds
-    ``forces`` ``(n, 3)``, at least ``min_budget``."""
-    r = loop.scenario.failure_response
-    env = loop.quad_controller.envelope
-    q = loop.quad_model
-    room = horizontal_budget(q.mass * q.gravity, forces[:, 2], np.hypot(forces[:, 0],
-                             forces[:, 1]), q.mass, math.tan(env.max_tilt), env.max_thrust)
-    return np.maximum(r.transition_budget * room, r.min_budget)
-
-
 def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
              progress: Callable[[int, int], None] | None = None) -> SimulationResult:
     """Run ``scenario`` in closed loop with ``allocator``; see the module docstring.
@@ -400,7 +396,9 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
     wall = time.perf_counter() - start
     log.set_times(timer)
     log.trim()
-    _violations(log, scenario)
+    a = scenario.allocation
+    log.measure_violations(loop.tie_points, a.sphere_height, a.sphere_radius,
+                           scenario.rope_force_bound())
     summary = summarize(log, log.count * sim.dt, wall, loop.plant.ideal, scenario.n)
     res = SimulationResult(scenario.to_dict(), loop.solver.label, log.frame(), summary,
                            log.w_first, wall, error)
@@ -408,17 +406,6 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
         raise DivergenceError(f"{scenario.name} with {loop.solver.label} diverged at {error}",
                               res)
     return res
-
-
-def _violations(log: SimulationLog, scenario: Scenario) -> None:
-    """Violations of (10)-(13) of the forces the loop used, for every sample at once (after
-    the loop, so that measuring costs the time-step loop nothing)."""
-    a = scenario.allocation
-    v = batch_violations(scenario.load.tie_point_array(), rotation(log.load[:, 3:6]),
-                         log.allocated, log.wrench, a.sphere_height, a.sphere_radius,
-                         log.active, scenario.rope_force_bound())
-    log.equality[:] = v["equality"]
-    log.sphere[:] = v["sphere"]
 
 
 __all__ = ["ClosedLoop", "FailureSchedule", "LoopPlant", "Sample", "failure_masks",

@@ -12,6 +12,9 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
+from allocation.violations import batch_violations
+from dynamics.rotations import rotation
+
 AXES = ("x", "y", "z")
 ANGLES = ("phi", "theta", "psi")
 
@@ -79,6 +82,17 @@ class SimulationLog:
         self.alloc_time[:] = timer.total("allocate")
         self.control_time[:] = timer.total("wrench", "command", "quads")
         self.dynamics_time[:] = timer.total("plant")
+
+    def measure_violations(self, tie_points: np.ndarray, sphere_height: float,
+                           sphere_radius: float, max_force: float | np.ndarray | None) -> None:
+        """``equality`` and ``sphere``: the violations of (10)-(13) of the forces the loop
+        flew, for every sample at once (after the loop, so that measuring costs the
+        time-step loop nothing); ``tie_points`` ``(n, 3)`` and the rest as in
+        ``allocation.AllocationProblem``."""
+        v = batch_violations(tie_points, rotation(self.load[:, 3:6]), self.allocated,
+                             self.wrench, sphere_height, sphere_radius, self.active, max_force)
+        self.equality[:] = v["equality"]
+        self.sphere[:] = v["sphere"]
 
     def trim(self) -> None:
         """Drop the rows never reached (after a divergence)."""

@@ -1,21 +1,24 @@
 """The models ``ClosedLoop.build`` makes of a scenario's sections besides the ones it builds
 inline: the quad-rotors (``quadrotor``), their thrust envelope (``thrust_envelope``), the
 adaptive elements' parameters (``adaptive_params``), and the one-line warning for an
-unphysical load inertia (``warn_unphysical_inertia``)."""
+unphysical load inertia (``warn_unphysical_inertia``); and the survivors' acceleration budget
+of a failure transition (``transition_budget``)."""
 
 from __future__ import annotations
 
 import functools
+import math
 import warnings
 
 import numpy as np
 
 from control import AdaptiveParams
+from control.envelope import horizontal_budget
 from control.quad import ThrustEnvelope
 from dynamics.quadrotor import Quadrotor
 from dynamics.rigid_body import UnphysicalInertiaWarning
 
-from ..scenario.model import Scenario
+from ..scenario.model import FailureResponseSection, Scenario
 
 
 def quadrotor(s: Scenario, mass_scale: float, inertia_scale: float, name: str) -> Quadrotor:
@@ -59,3 +62,14 @@ def warn_unphysical_inertia(inertia: tuple[float, ...]) -> None:
 
 
 __all__ = ["adaptive_params", "quadrotor", "thrust_envelope", "warn_unphysical_inertia"]
+
+
+def transition_budget(response: FailureResponseSection, envelope: ThrustEnvelope,
+                      quad: Quadrotor, forces: np.ndarray) -> np.ndarray:
+    """Each survivor's acceleration budget (m/s^2) ``(n,)`` for a failure transition: the
+    ``transition_budget`` share of its horizontal room inside ``envelope`` while the
+    quad-rotor model ``quad`` holds ``forces`` ``(n, 3)``, at least ``min_budget``."""
+    room = horizontal_budget(quad.mass * quad.gravity, forces[:, 2],
+                             np.hypot(forces[:, 0], forces[:, 1]), quad.mass,
+                             math.tan(envelope.max_tilt), envelope.max_thrust)
+    return np.maximum(response.transition_budget * room, response.min_budget)
