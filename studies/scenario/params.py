@@ -10,6 +10,7 @@ tuples) by the field's annotation. Nested sections and tuples of sections are su
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import types
 import typing
@@ -32,6 +33,13 @@ def param(default: Any = dataclasses.MISSING, *, why: str = "", min: float | Non
     return dataclasses.field(default=default, metadata=meta)
 
 
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    """The resolved annotations of a section class (resolved once: a class does not change,
+    and resolving them is most of what building a scenario costs)."""
+    return get_type_hints(cls)
+
+
 @dataclasses.dataclass(frozen=True)
 class Section:
     """Base of every parameter section; subclasses set ``SECTION`` (their dotted name)."""
@@ -39,7 +47,7 @@ class Section:
     SECTION: ClassVar[str] = ""
 
     def __post_init__(self) -> None:
-        hints = get_type_hints(type(self))
+        hints = _hints(type(self))
         for f in dataclasses.fields(self):
             path = f"{self.SECTION}.{f.name}" if self.SECTION else f.name
             value = _coerce(path, getattr(self, f.name), hints[f.name])
@@ -63,7 +71,7 @@ class Section:
             where = f"{path}.{unknown[0]}" if path else unknown[0]
             raise ScenarioError(where, data[unknown[0]],
                                 f"unknown key; known keys here: {', '.join(sorted(names))}")
-        hints = get_type_hints(cls)
+        hints = _hints(cls)
         kwargs = {}
         for key, value in data.items():
             sub = f"{path}.{key}" if path else key
