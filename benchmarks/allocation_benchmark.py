@@ -19,14 +19,24 @@ the previous sample, as the loop does. Timing ratios are taken inside one run, s
 machine is shared and noisy.
 
     python benchmarks/allocation_benchmark.py [--samples 2000] [--sizes 4 8 16 32]
+
+``--split [ALLOCATOR ...]`` instead records the allocation problems of one closed-loop paper
+maneuver and replays them through each allocator, splitting the time of ``solve`` into the
+backend solver's own calls (DAQP, OSQP, Clarabel, the SLSQP step; timed around the calls,
+and the time the solver reports for itself where it does) and the allocator's wrapper
+(matrix assembly, solver updates, statuses, the ``Allocation``):
+
+    python benchmarks/allocation_benchmark.py --split
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
+import os
 import sys
 import time
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -114,6 +124,158 @@ def run(spec: str, problems: list[AllocationProblem], cold: bool = False) -> pd.
                         ).assign(allocator=label)
 
 
+SPLIT = ["sqp", "socp:cone=inscribed,backend=clarabel", "socp:cone=linearized,backend=clarabel",
+         "qp:backend=osqp", "qp:backend=daqp"]
+"""Allocators of the ``--split`` table (the loop's default ones that have a backend solver)."""
+
+
+class _BackendClock:
+    """Adds up the wall time of the backend solvers' own calls (DAQP's ``update``/``solve``,
+    OSQP's data updates and ``solve``, Clarabel's ``update``/``solve``, scipy's compiled
+    SLSQP step) and the time the solver reports for itself (DAQP ``solve_time``, OSQP
+    ``run_time``). It wraps the solver objects the backend modules hold (their private
+    attributes: a benchmark's instrumentation, not an API)."""
+
+    def __init__(self) -> None:
+        self.calls = 0.0
+        self.own = 0.0
+        self.has_own = False
+
+    def timed(self, call, *args, **kwargs):
+        start = time.perf_counter()
+        out = call(*args, **kwargs)
+        self.calls += time.perf_counter() - start
+        return out
+
+    def install(self) -> None:
+        import types
+
+        import clarabel
+        import daqp
+
+        import allocation.qp_daqp as qp_daqp
+        import allocation.qp_osqp as qp_osqp
+        import allocation.socp_clarabel as socp_clarabel
+        import allocation.sqp_driver as sqp_driver
+
+        clock = self
+
+        class Model(daqp.Model):
+            def setup(self, *args, **kwargs):
+                return clock.timed(super().setup, *args, **kwargs)
+
+            def update(self, *args, **kwargs):
+                return clock.timed(super().update, *args, **kwargs)
+
+            def solve(self):
+                out = clock.timed(super().solve)
+                clock.own += out[3]["solve_time"]
+                clock.has_own = True
+                return out
+
+        qp_daqp.daqp = types.SimpleNamespace(Model=Model)
+
+        class Raw:
+            def __init__(self, raw):
+                self._raw = raw
+
+            def update_data_vec(self, *args):
+                return clock.timed(self._raw.update_data_vec, *args)
+
+            def update_data_mat(self, *args):
+                return clock.timed(self._raw.update_data_mat, *args)
+
+            def solve(self):
+                out = clock.timed(self._raw.solve)
+                clock.own += self._raw.info.run_time
+                clock.has_own = True
+                return out
+
+            def __getattr__(self, name):
+                return getattr(self._raw, name)
+
+        setup = qp_osqp.OSQPWorkspace.__init__
+
+        def workspace(self, *args, **kwargs):
+            setup(self, *args, **kwargs)
+            if self._raw is not None:
+                self._raw = Raw(self._raw)
+
+        qp_osqp.OSQPWorkspace.__init__ = workspace
+
+        class Solver:
+            def __init__(self, *args):
+                self._solver = clock.timed(clarabel.DefaultSolver, *args)
+
+            def update(self, **kwargs):
+                return clock.timed(self._solver.update, **kwargs)
+
+            def solve(self):
+                return clock.timed(self._solver.solve)
+
+            def __getattr__(self, name):
+                return getattr(self._solver, name)
+
+        names = [name for name in dir(clarabel)
+                 if not name.startswith("__") and name != "DefaultSolver"]
+        socp_clarabel.clarabel = types.SimpleNamespace(
+            **{name: getattr(clarabel, name) for name in names}, DefaultSolver=Solver)
+        step = sqp_driver._slsqp_step
+        sqp_driver._slsqp_step = lambda *args: clock.timed(step, *args)
+
+
+def loop_problems(duration: float | None = None) -> list[AllocationProblem]:
+    """The allocation problems of one closed-loop paper maneuver (qp on DAQP), in order."""
+    from studies.loop.closed_loop import simulate
+    from studies.scenario import Scenario
+
+    scenario = Scenario.paper()
+    if duration is not None:
+        scenario = scenario.with_values({"simulation.duration": duration})
+    allocator = make_allocator("qp:backend=daqp")
+    problems: list[AllocationProblem] = []
+    solve = allocator.solve
+
+    def recording(problem):
+        problems.append(problem)
+        return solve(problem)
+
+    allocator.solve = recording  # type: ignore[method-assign]
+    simulate(scenario, allocator)
+    return problems
+
+
+def split_table(specs: list[str], problems: list[AllocationProblem],
+                warmup: int = 200) -> pd.DataFrame:
+    """Per allocator, microseconds per ``solve`` on ``problems`` (replayed in order, warm):
+    the whole call (``solve_us``), the backend solver's own calls (``backend_us``), what
+    the solver reports for itself (``solver_own_us``, NaN when it reports nothing usable)
+    and the rest, the allocator's own Python and compiled code (``wrapper_us``)."""
+    clock = _BackendClock()
+    clock.install()
+    rows = []
+    for spec in specs:
+        allocator = make_allocator(spec)
+        for problem in problems[:warmup]:
+            allocator.solve(problem)
+        allocator = make_allocator(spec)
+        clock.calls = clock.own = 0.0
+        clock.has_own = False
+        total = 0.0
+        gc.disable()
+        try:
+            for problem in problems:
+                total += allocator.solve(problem).solve_time
+        finally:
+            gc.enable()
+        per = 1e6 / len(problems)
+        rows.append({"allocator": allocator.label, "solve_us": total * per,
+                     "backend_us": clock.calls * per,
+                     "solver_own_us": clock.own * per if clock.has_own else np.nan,
+                     "wrapper_us": (total - clock.calls) * per})
+    return pd.DataFrame(rows).set_index("allocator")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=2000)
@@ -125,7 +287,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cold-samples", type=int, default=500,
                         help="every k-th sample of the sequence for the cold rows (count)")
     parser.add_argument("--csv", help="also write the per-sample table here")
+    parser.add_argument("--split", nargs="*", metavar="ALLOCATOR",
+                        help="only the wrapper/backend split on the closed-loop paper "
+                             "maneuver's own problems (default: " + " ".join(SPLIT) + ")")
+    parser.add_argument("--split-duration", type=float, default=None,
+                        help="seconds of the maneuver recorded for --split (default: all)")
     args = parser.parse_args(argv)
+    if args.split is not None:
+        warnings.simplefilter("ignore")
+        problems = loop_problems(args.split_duration)
+        print(f"# {len(problems)} allocation problems of the closed-loop paper maneuver "
+              f"(qp on DAQP), replayed warm; microseconds per solve; load average "
+              f"{os.getloadavg()}")
+        table = split_table(args.split or SPLIT, problems)
+        with pd.option_context("display.width", 200, "display.float_format", "{:.1f}".format):
+            print(table.to_string())
+        print(f"# load average after: {os.getloadavg()}")
+        return 0
 
     _, eta, forces, torques = wrench_sequence(args.samples, args.gust)
     print(f"# {args.samples} wrenches, helix + gust x{args.gust}; "
