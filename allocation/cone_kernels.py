@@ -6,8 +6,9 @@
   (``inscribed_rows`` documents the frame);
 - ``tangent_gains``: the tangent cones of (12) along given directions
   (``socp_data.tangent_rows``);
-- ``perpendicular`` and ``turned_share``: the parts of forces perpendicular to the ``a_i``,
-  where ``socp_data.linearization`` and ``socp_penalty.predicted_decrease`` read them.
+- ``perpendicular``, ``tangent_parts`` and ``turned_share``: the parts of forces
+  perpendicular to the ``a_i``, where ``socp_data.linearization`` and
+  ``socp_penalty.predicted_decrease`` read them.
 
 One implementation: with ``NUMBA_DISABLE_JIT=1`` the same functions run as Python.
 """
@@ -115,6 +116,20 @@ def perpendicular(vectors, axes, norms, perp, size):
 
 
 @njit(cache=True)
+def tangent_parts(points, axes, norms, slack_force, floor, perp, size, mags, taut):
+    """``perpendicular`` of the forces ``points`` ``(n, 3)``, their sizes ``mags`` and
+    ``taut`` ``(n,)``: at least ``slack_force`` N and not within ``floor`` of their size
+    along ``a_i``. Returns whether every rope is taut."""
+    perpendicular(points, axes, norms, perp, size)
+    every = True
+    for i in range(points.shape[0]):
+        mags[i] = math.sqrt(points[i, 0] ** 2 + points[i, 1] ** 2 + points[i, 2] ** 2)
+        taut[i] = mags[i] >= slack_force and size[i] > floor * mags[i]
+        every = every and taut[i]
+    return every
+
+
+@njit(cache=True)
 def turned_share(axes, norms, mask, forces, directions, slack_force, slack):
     """``sum |F_i| (1 - w_i . w_i') / sum |F_i|`` over the taut ropes in service (``w_i``
     the ``directions``, ``w_i'`` the unit part of ``F_i`` perpendicular to ``a_i``; the sum
@@ -146,4 +161,4 @@ def turned_share(axes, norms, mask, forces, directions, slack_force, slack):
 
 
 __all__ = ["inscribed_axes", "inscribed_gains", "perpendicular", "tangent_gains",
-           "turned_share"]
+           "tangent_parts", "turned_share"]

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cone_kernels import inscribed_gains, perpendicular, tangent_gains
+from .cone_kernels import inscribed_gains, perpendicular, tangent_gains, tangent_parts
 from .cones import InscribedCones
 from .problem import AllocationProblem, cross_rows
 from .socp_kernels import scaled_sample
@@ -215,10 +215,15 @@ def linearization(problem: AllocationProblem, previous: np.ndarray | None,
     """
     n = problem.n
     if previous is not None and previous.shape == (n, 3):
-        points = np.asarray(previous, dtype=float)
-        perp, size = _perpendicular(problem, points)
-        mags = np.sqrt(np.einsum("ij,ij->i", points, points))
-        taut = (mags >= slack_force) & (size > PERPENDICULAR_FLOOR * mags)
+        points = np.ascontiguousarray(previous, dtype=float)
+        perp, size, mags = np.empty((n, 3)), np.empty(n), np.empty(n)
+        taut = np.empty(n, dtype=np.bool_)
+        every = tangent_parts(points, problem.axes, problem.axis_norms, slack_force,
+                              PERPENDICULAR_FLOOR, perp, size, mags, taut)
+        if every and (pushed is None or not pushed.any()):  # the common case
+            directions = perp / size[:, None]
+            directions.setflags(write=False)
+            return Linearization(points=points, directions=directions, from_previous=taut)
         guide = ~taut
         if pushed is not None and pushed.any():
             # only a force pushed deep into the excluded cone: one just outside its cone

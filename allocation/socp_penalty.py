@@ -145,7 +145,7 @@ def penalty_passes(problem: AllocationProblem, previous: np.ndarray | None,
     """
     auto = settings.passes is None
     limit = settings.max_passes if auto else settings.passes
-    scale = max(1.0, float(np.abs(problem.force).max()))
+    scale = max(1.0, *map(abs, problem.force.tolist()))
     tolerance = SLACK_TOLERANCE * scale
     starts: list[tuple[str, np.ndarray | None, np.ndarray | None]] = []
     if previous is not None:
@@ -196,8 +196,11 @@ def penalty_passes(problem: AllocationProblem, previous: np.ndarray | None,
                 return result(best, f"pass {k} stopped: {out.message}")
             best_lin = None
             return PenaltyResult(_with(out, iterations, out.message), None, k)
-        slacks = answer.slacks if answer.slacks is not None else np.zeros(problem.n)
-        sigma = float(slacks[problem.mask].max(initial=0.0))
+        if answer.slacks is None:  # a pass without slacks
+            slacks, sigma = np.zeros(problem.n), 0.0
+        else:
+            slacks = answer.slacks
+            sigma = float(slacks[problem.mask].max(initial=0.0))
         last = out.message
         if sigma <= tolerance:
             # its answer meets (10)-(13) and the bounds: the next tangent cones contain it,
