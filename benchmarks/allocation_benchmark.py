@@ -245,12 +245,13 @@ def loop_problems(duration: float | None = None) -> list[AllocationProblem]:
     return problems
 
 
-def split_table(specs: list[str], problems: list[AllocationProblem],
+def split_table(specs: list[str], problems: list[AllocationProblem], repeat: int = 3,
                 warmup: int = 200) -> pd.DataFrame:
     """Per allocator, microseconds per ``solve`` on ``problems`` (replayed in order, warm):
     the whole call (``solve_us``), the backend solver's own calls (``backend_us``), what
     the solver reports for itself (``solver_own_us``, NaN when it reports nothing usable)
-    and the rest, the allocator's own Python and compiled code (``wrapper_us``)."""
+    and the rest, the allocator's own Python and compiled code (``wrapper_us``). Of
+    ``repeat`` replays (each by a new allocator) the fastest is kept."""
     clock = _BackendClock()
     clock.install()
     rows = []
@@ -258,21 +259,26 @@ def split_table(specs: list[str], problems: list[AllocationProblem],
         allocator = make_allocator(spec)
         for problem in problems[:warmup]:
             allocator.solve(problem)
-        allocator = make_allocator(spec)
-        clock.calls = clock.own = 0.0
-        clock.has_own = False
-        total = 0.0
-        gc.disable()
-        try:
-            for problem in problems:
-                total += allocator.solve(problem).solve_time
-        finally:
-            gc.enable()
-        per = 1e6 / len(problems)
-        rows.append({"allocator": allocator.label, "solve_us": total * per,
-                     "backend_us": clock.calls * per,
-                     "solver_own_us": clock.own * per if clock.has_own else np.nan,
-                     "wrapper_us": (total - clock.calls) * per})
+        best = None
+        for _ in range(repeat):
+            allocator = make_allocator(spec)
+            clock.calls = clock.own = 0.0
+            clock.has_own = False
+            total = 0.0
+            gc.disable()
+            try:
+                for problem in problems:
+                    total += allocator.solve(problem).solve_time
+            finally:
+                gc.enable()
+            per = 1e6 / len(problems)
+            row = {"allocator": allocator.label, "solve_us": total * per,
+                   "backend_us": clock.calls * per,
+                   "solver_own_us": clock.own * per if clock.has_own else np.nan,
+                   "wrapper_us": (total - clock.calls) * per}
+            if best is None or row["solve_us"] < best["solve_us"]:
+                best = row
+        rows.append(best)
     return pd.DataFrame(rows).set_index("allocator")
 
 
@@ -292,14 +298,17 @@ def main(argv: list[str] | None = None) -> int:
                              "maneuver's own problems (default: " + " ".join(SPLIT) + ")")
     parser.add_argument("--split-duration", type=float, default=None,
                         help="seconds of the maneuver recorded for --split (default: all)")
+    parser.add_argument("--split-repeat", type=int, default=3,
+                        help="replays per allocator for --split (the fastest is kept)")
     args = parser.parse_args(argv)
     if args.split is not None:
         warnings.simplefilter("ignore")
         problems = loop_problems(args.split_duration)
         print(f"# {len(problems)} allocation problems of the closed-loop paper maneuver "
-              f"(qp on DAQP), replayed warm; microseconds per solve; load average "
+              f"(qp on DAQP), replayed warm, best of {args.split_repeat}; microseconds per "
+              f"solve; load average "
               f"{os.getloadavg()}")
-        table = split_table(args.split or SPLIT, problems)
+        table = split_table(args.split or SPLIT, problems, args.split_repeat)
         with pd.option_context("display.width", 200, "display.float_format", "{:.1f}".format):
             print(table.to_string())
         print(f"# load average after: {os.getloadavg()}")
