@@ -101,6 +101,8 @@ class ConeGeometry:
         self._cos_mid, self._sin_mid = face_angles(faces)
         self.half_turn_cos = float(np.cos(np.pi / faces))
         self._carrier: tuple[tuple[float, float], np.ndarray, float] | None = None
+        self._bounds: np.ndarray | None = None
+        self._bounded = False
 
     def n_caps(self, bounded: bool) -> int:
         """Cap rows per rope."""
@@ -113,7 +115,9 @@ class ConeGeometry:
         carrier cone adds its ``F`` polygon rows (``allocation.carrier.carrier_faces``) to
         the caps."""
         n, faces = problem.n, self.faces
-        bounded = has_caps(problem)
+        if problem.bounds is not self._bounds:  # the loop's problems share one bounds array
+            self._bounds, self._bounded = problem.bounds, has_caps(problem)
+        bounded = self._bounded
         caps = self.n_caps(bounded)
         cap = NO_CAP if not bounded else PLANE if self.cap == "plane" else TENT
         carrier, carrier_bound = self._carrier_rows(problem)
