@@ -125,11 +125,11 @@ class LoadController:
         if not isinstance(reference, LoadReference):
             raise ModelError("load_controller.reference", reference, "must be a LoadReference")
         xi, eta, xi_dot, eta_dot = _states(position, attitude, velocity, rates)
-        out = np.empty((7, 3))  # f, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta
+        out = np.empty((10, 3))  # f, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta, R
         self.fill(np.concatenate([xi, eta, xi_dot, eta_dot]),
                   np.stack([reference.position, reference.velocity, reference.acceleration,
                             reference.attitude, reference.rate, reference.rate_dot]), out)
-        force, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta = out
+        force, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta = out[:7]
         if external_force is not None:
             force -= finite_array("load_controller.external_force", external_force, (3,))
         return LoadCommand(force, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta)
@@ -144,9 +144,10 @@ class LoadController:
         reference : (6, 3)
             Rows position, velocity, acceleration, attitude, rate, rate_dot (as
             ``LoadReference``'s fields).
-        out : (7, 3)
+        out : (10, 3)
             Written: the rows ``f``, ``tau_w``, ``tau_eta``, ``v_xi``, ``v_eta``, ``e_xi``,
-            ``e_eta`` (as ``LoadCommand``'s fields).
+            ``e_eta`` (as ``LoadCommand``'s fields), then the load's rotation ``R(eta)``
+            (3 rows, ``dynamics.rotations.rotation``).
 
         Raises
         ------
@@ -171,8 +172,9 @@ def _wrench_rows(load, ref, gains, mass, gravity, inertia, out):
 @njit(cache=True)
 def _wrench(ref_x, ref_v, ref_a, ref_eta, ref_rate, ref_rate_dot, xi, eta, xi_dot, eta_dot,
             kp_p, kd_p, kp_a, kd_a, mass, gravity, inertia, out):
-    """(6)-(9) into the rows of ``out`` ``(7, 3)``: ``f``, ``tau_w``, ``tau_eta``, ``v_xi``,
-    ``v_eta``, ``e_xi``, ``e_eta``. Returns False at |cos theta| < GIMBAL_TOLERANCE.
+    """(6)-(9) into the rows of ``out`` ``(10, 3)``: ``f``, ``tau_w``, ``tau_eta``, ``v_xi``,
+    ``v_eta``, ``e_xi``, ``e_eta``, then the load's rotation ``R`` (3 rows). Returns False
+    at |cos theta| < GIMBAL_TOLERANCE (``e_xi`` and ``e_eta`` written, the rest not).
 
     Computed without inverting a rate map: with ``omega = W eta_dot`` (body rate),
     ``tau_b = J (W v_eta + W_dot eta_dot) + omega x (J omega)``, ``tau_eta = W^T tau_b`` and
@@ -219,6 +221,10 @@ def _wrench(ref_x, ref_v, ref_a, ref_eta, ref_rate, ref_rate_dot, xi, eta, xi_do
     out[1, 0] = cp * ct * t0 + (cp * st * sf - sp * cf) * t1 + (cp * st * cf + sp * sf) * t2
     out[1, 1] = sp * ct * t0 + (sp * st * sf + cp * cf) * t1 + (sp * st * cf - cp * sf) * t2
     out[1, 2] = -st * t0 + ct * sf * t1 + ct * cf * t2
+    # and R itself into rows 7-9 (the products of dynamics.rotations.rotation)
+    out[7, 0], out[7, 1], out[7, 2] = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
+    out[8, 0], out[8, 1], out[8, 2] = sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf
+    out[9, 0], out[9, 1], out[9, 2] = -st, ct * sf, ct * cf
     return True
 
 

@@ -162,14 +162,18 @@ def _sample(load, rotation, v_position, v_attitude, forces, lengths, tie, slack_
     for i in range(n):
         for j in range(3):
             raw[i, j] = lengths[i] * directions[i, j]
-    filtered[0] = filter_value
-    filtered[1] = filter_rate
+    for i in range(n):  # loops, not slice assignments (see dynamics.system_kernel._copy)
+        for j in range(3):
+            filtered[0, i, j] = filter_value[i, j]
+            filtered[1, i, j] = filter_rate[i, j]
     k = filter_coefficients
     if not _filter_step(filtered[0].reshape(-1), filtered[1].reshape(-1), raw.reshape(-1),
                         k[0], k[1], k[2], k[3], k[4], k[5], k[6], filter_value.reshape(-1),
                         filter_rate.reshape(-1), filtered[2].reshape(-1)):
         return False
-    last[:] = filtered[0]
+    for i in range(n):
+        for j in range(3):
+            last[i, j] = filtered[0, i, j]
     _world_references(load[0:3], load[6:9], rotation, c, s, rates[0, 2], rates[0], v_position,
                       rates[1, 2], rates[1], tie, filtered[0], filtered[1], filtered[2], raw,
                       refs, points)

@@ -188,7 +188,9 @@ def _channel_output(enabled, q, inv_scale, V, W, alpha, q_bar, z, s_bar, v_hat, 
     if enabled:
         _forward_kernel(q, inv_scale, V, W, alpha, q_bar, z, s_bar, out)
     else:
-        out[:] = 0.0
+        for i in range(out.shape[0]):
+            for c in range(3):
+                out[i, c] = 0.0
     for i in range(out.shape[0]):
         for c in range(3):
             va = out[i, c]
@@ -239,10 +241,12 @@ def _control(quads, refs, force, yaw, params, gains, inertia, mix_t, filter_valu
     _attitude_command(thrust_vec, yaw, trig, filter_value, command, thrust)
     if params[RATE_LIMITED] > 0.0:
         _slew_limit(command, last, params[MAX_STEP], clamped)
-    last[:] = command
     value, rate, accel = vectors[ETA_R], vectors[ETA_R + 1], vectors[ETA_R + 2]
-    value[:] = filter_value
-    rate[:] = filter_rate
+    for i in range(n):  # loops, not slice assignments (see system_kernel._copy)
+        for c in range(3):
+            last[i, c] = command[i, c]
+            value[i, c] = filter_value[i, c]
+            rate[i, c] = filter_rate[i, c]
     f = FILTER
     if not _filter_step(value.reshape(-1), rate.reshape(-1), command.reshape(-1), params[f],
                         params[f + 1], params[f + 2], params[f + 3], params[f + 4],

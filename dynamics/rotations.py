@@ -15,10 +15,7 @@ need an inverse raise ``GimbalLockError`` when ``|cos theta| < GIMBAL_TOLERANCE`
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit
 
 from squadlift.geometry import cross_rows  # noqa: F401  (re-exported)
 
@@ -61,30 +58,18 @@ def rotation(eta: np.ndarray) -> np.ndarray:
 
     The paper's (3) prints the transpose of this matrix (NOTES section 1).
     """
-    eta = np.asarray(eta, dtype=float)
-    _angles(eta)  # the shape check
-    rows = np.array(eta.reshape(-1, 3))  # a writable copy: one compiled specialisation
-    out = np.empty((rows.shape[0], 3, 3))
-    _rotations(rows, out)
-    return out.reshape(*eta.shape[:-1], 3, 3)
-
-
-@njit(cache=True)
-def rotation_into(eta, out):
-    """``rotation(eta)`` of one ``eta`` ``(3,)`` into ``out`` ``(3, 3)`` (compiled; no checks)."""
-    cf, sf = math.cos(eta[0]), math.sin(eta[0])
-    ct, st = math.cos(eta[1]), math.sin(eta[1])
-    cp, sp = math.cos(eta[2]), math.sin(eta[2])
-    out[0, 0], out[0, 1], out[0, 2] = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
-    out[1, 0], out[1, 1], out[1, 2] = sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf
-    out[2, 0], out[2, 1], out[2, 2] = -st, ct * sf, ct * cf
-
-
-@njit(cache=True)
-def _rotations(eta, out):
-    """``rotation_into`` row by row: ``eta`` ``(m, 3)``, ``out`` ``(m, 3, 3)``."""
-    for i in range(eta.shape[0]):
-        rotation_into(eta[i], out[i])
+    phi, theta, psi = _angles(eta)
+    cf, sf, ct, st, cp, sp = (
+        np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
+    )
+    return _matrix(
+        [
+            [cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
+            [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
+            [-st, ct * sf, ct * cf],
+        ],
+        phi,
+    )
 
 
 def world_rate_map(eta: np.ndarray) -> np.ndarray:

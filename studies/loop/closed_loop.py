@@ -52,7 +52,6 @@ from dynamics.ropes import ElasticRope, IdealRope
 from dynamics.rotations import (
     cross_rows,
     rotation,
-    rotation_into,
     thrust_attitude,
     world_rate_map,
 )
@@ -225,8 +224,8 @@ class ClosedLoop:
         """The buffers each sample's stages write (one set per run) and the ``Sample`` that
         shows them."""
         s, n, ctrl = self.scenario, self.scenario.n, self.quad_controller
-        self._ref, self._aim, self._cmd = np.zeros((6, 3)), np.zeros((6, 3)), np.zeros((7, 3))
-        self._rot, self._forces = np.eye(3), np.zeros((n, 3))
+        self._ref, self._aim, self._cmd = np.zeros((6, 3)), np.zeros((6, 3)), np.zeros((10, 3))
+        self._rot, self._forces = self._cmd[7:], np.zeros((n, 3))
         self._refs, self._points = np.zeros((3, n, 3)), np.zeros((n, 3))
         self._yaw = np.full(n, float(s.quad_control.yaw))
         self._rest_lengths = np.full(n, float(self.rest_length))
@@ -284,7 +283,7 @@ class ClosedLoop:
 
     def wrench(self, t: float, x: np.ndarray) -> np.ndarray:
         """The load reference at ``t`` (into the sample's ``reference`` rows) and the load
-        controller's wrench (6)-(9), returned as the rows ``(7, 3)`` of
+        controller's wrench (6)-(9), returned as the rows ``(10, 3)`` of
         ``control.load.LoadCommand``'s fields; raises ``ModelError`` when the load error
         exceeds ``simulation.divergence_limit``."""
         load, ref, cmd = x[:12], self._ref, self._cmd
@@ -309,11 +308,10 @@ class ClosedLoop:
     def allocate(self, t: float, x: np.ndarray, cmd: np.ndarray
                  ) -> tuple[Allocation, np.ndarray, np.ndarray, np.ndarray | None]:
         """(10)-(15): the allocator's answer for this sample's rotation and wrench ``cmd``
-        ``(7, 3)`` (rows f, tau_w first), and the forces to fly ``(n, 3)`` (the allocator's
+        ``(10, 3)`` (rows f, tau_w first, R last), and the forces to fly ``(n, 3)`` (the allocator's
         own fallback when it found none; after the force lag). Returns ``(allocation,
         forces, R (3, 3), active (n,) or None)``."""
-        rot = self._rot
-        rotation_into(x[3:6], rot)
+        rot = self._rot  # R(eta), written by the load controller (``wrench``)
         active = self.failures.active(t)
         base = self._problem
         if self._carried is not None and active is not None and not active.all():
@@ -342,7 +340,7 @@ class ClosedLoop:
                 forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The command generator C: the filtered quad-rotor references ``(3, n, 3)`` (value,
         rate, acceleration) and the raw (16) points ``(n, 3)``, with each rope's length for
-        its force (its rest length plus the stretch); ``cmd`` the wrench rows ``(7, 3)``."""
+        its force (its rest length plus the stretch); ``cmd`` the wrench rows ``(10, 3)``."""
         lengths = self._rest_lengths  # ideal ropes: l_i, whatever the force
         if self.compliance > 0.0:
             lengths = self.rest_length + self.compliance * np.sqrt(

@@ -162,7 +162,7 @@ def _record(k, x, reference, wrench, references, points, forces, applied, speeds
             log_points, log_allocated, log_applied, log_rotor, log_saturated, log_envelope,
             log_w_norm, log_w_first):
     """Row ``k`` of the log's arrays from one sample's buffers: the state ``x``
-    ``(12 (n + 1),)``, the load ``reference`` rows ``(6, 3)``, the ``wrench`` rows ``(7, 3)``,
+    ``(12 (n + 1),)``, the load ``reference`` rows ``(6, 3)``, the ``wrench`` rows ``(10, 3)``,
     the filtered ``references`` ``(3, n, 3)``, the (16) ``points``, the flown ``forces`` and
     the ``applied`` ones ``(n, 3)``, the rotor commands ``speeds_sq`` (rad^2/s^2) and
     ``saturated`` ``(n, 4)``, the envelope's ``clamped`` ``(n,)`` and the output weights
@@ -189,13 +189,19 @@ def _record(k, x, reference, wrench, references, points, forces, applied, speeds
             count += saturated[i, j]
         log_saturated[k, i] = count
         log_envelope[k, i] = clamped[i]
-        for c, w in enumerate((w_xi, w_eta)):
-            total = 0.0
-            for h in range(w.shape[1]):
-                for j in range(3):
-                    total += w[i, h, j] * w[i, h, j]
-            log_w_norm[k, i, c] = math.sqrt(total)
-    for c, w in enumerate((w_xi, w_eta)):
-        for h in range(w.shape[1]):
-            for j in range(3):
-                log_w_first[k, c, h, j] = w[0, h, j]
+        log_w_norm[k, i, 0] = _norm(w_xi[i])
+        log_w_norm[k, i, 1] = _norm(w_eta[i])
+    for h in range(w_xi.shape[1]):
+        for j in range(3):
+            log_w_first[k, 0, h, j] = w_xi[0, h, j]
+            log_w_first[k, 1, h, j] = w_eta[0, h, j]
+
+
+@njit(cache=True)
+def _norm(w):
+    """The Frobenius norm of ``w`` ``(rows, 3)``."""
+    total = 0.0
+    for h in range(w.shape[0]):
+        for j in range(3):
+            total += w[h, j] * w[h, j]
+    return math.sqrt(total)

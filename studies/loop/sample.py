@@ -24,9 +24,9 @@ class Sample:
     reference : (6, 3)
         The load's reference: rows position, velocity, acceleration, attitude, rate,
         rate_dot (``control.LoadReference``'s fields).
-    wrench : (7, 3)
+    wrench : (10, 3)
         The load controller's command (6)-(9): rows f, tau_w, tau_eta, v_xi, v_eta, e_xi,
-        e_eta (``control.load.LoadCommand``'s fields).
+        e_eta (``control.load.LoadCommand``'s fields), then the load's rotation R (3 rows).
     allocation : Allocation
         The allocator's answer.
     forces : (n, 3)
