@@ -39,6 +39,7 @@ from .problem_geometry import (
     _NOT_ROTATION,
     _geometry,
     cross_rows,
+    equality_rows,
 )
 from .problem_inputs import _array, _bounds, _mask, _scalar
 from .violations import Violations, _max0, batch_violations
@@ -266,10 +267,9 @@ class AllocationProblem:
     @cached_property
     def equality_matrix(self) -> np.ndarray:
         """``A`` ``(6, 3n)`` of (10): ``A @ forces.ravel() == wrench``."""
-        mat = np.zeros((6, 3 * self.n))
-        for i, (x, y, z) in enumerate(self.arms):
-            mat[0:3, 3 * i:3 * i + 3] = np.eye(3)
-            mat[3:6, 3 * i:3 * i + 3] = [[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]
+        mat = np.empty((6, self.n, 3))
+        equality_rows(self.arms, mat)  # compiled: problem_geometry
+        mat = mat.reshape(6, 3 * self.n)
         mat.setflags(write=False)
         return mat
 

@@ -1,6 +1,7 @@
 """The geometry of the allocation problem, compiled: the checks and derived arrays of
 ``AllocationProblem.updated`` in one pass (``_geometry``: ``R p_i``, ``a_i``, ``|a_i|``, the
-slack of (11)-(12)) and the row-wise cross product every allocator uses (``cross_rows``)."""
+slack of (11)-(12)), the matrix of (10) (``equality_rows``) and the row-wise cross product
+every allocator uses (``cross_rows``)."""
 
 from __future__ import annotations
 
@@ -60,4 +61,17 @@ def _geometry(tie, rot, force, torque, r_o, radius, out):
     return _OK, -1
 
 
-__all__ = ["cross_rows"]
+@njit(cache=True)
+def equality_rows(arms, mat):
+    """``A`` of (10) into ``mat`` ``(6, n, 3)`` for lever arms ``arms`` ``(n, 3)``: rows 0-2
+    sum the forces, rows 3-5 sum ``arm x F`` (``[arm]_x`` per rope)."""
+    mat[:, :, :] = 0.0
+    for i in range(arms.shape[0]):
+        ax, ay, az = arms[i, 0], arms[i, 1], arms[i, 2]
+        mat[0, i, 0] = mat[1, i, 1] = mat[2, i, 2] = 1.0
+        mat[3, i, 1], mat[3, i, 2] = -az, ay
+        mat[4, i, 0], mat[4, i, 2] = az, -ax
+        mat[5, i, 0], mat[5, i, 1] = -ay, ax
+
+
+__all__ = ["cross_rows", "equality_rows"]

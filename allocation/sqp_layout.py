@@ -16,9 +16,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .problem import AllocationProblem
+from .problem_geometry import equality_rows
 
 EQUALITY_ROWS = 6
 RANK_TOLERANCE = 1e-9
@@ -27,21 +27,11 @@ RANK_TOLERANCE = 1e-9
 
 def equality_blocks(arms: np.ndarray) -> np.ndarray:
     """``A`` of (10) as ``(6, k, 3)`` for lever arms ``(k, 3)``: rows 0-2 sum the forces,
-    rows 3-5 sum ``arm x F`` (a skew block per rope); compiled (``_equality``)."""
+    rows 3-5 sum ``arm x F`` (a skew block per rope); compiled
+    (``problem_geometry.equality_rows``)."""
     mat = np.empty((EQUALITY_ROWS, arms.shape[0], 3))
-    _equality(np.ascontiguousarray(arms, dtype=float), mat)
+    equality_rows(np.ascontiguousarray(arms, dtype=float), mat)
     return mat
-
-
-@njit(cache=True)
-def _equality(arms, mat):
-    mat[:, :, :] = 0.0
-    for i in range(arms.shape[0]):
-        ax, ay, az = arms[i, 0], arms[i, 1], arms[i, 2]
-        mat[0, i, 0] = mat[1, i, 1] = mat[2, i, 2] = 1.0
-        mat[3, i, 1], mat[3, i, 2] = -az, ay
-        mat[4, i, 0], mat[4, i, 2] = az, -ax
-        mat[5, i, 0], mat[5, i, 1] = -ay, ax
 
 
 @dataclass(frozen=True, eq=False)
