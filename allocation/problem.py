@@ -40,6 +40,8 @@ from .problem_geometry import (
     _geometry,
     cross_rows,
     equality_rows,
+    sphere_misses,
+    wrench_residual,
 )
 from .problem_inputs import _array, _bounds, _mask, _scalar
 from .violations import Violations, _max0, batch_violations
@@ -287,20 +289,20 @@ class AllocationProblem:
 
     def residual(self, forces: np.ndarray) -> np.ndarray:
         """``(sum F_i - f, sum (R p_i) x F_i - tau)`` ``(6,)`` of (10)."""
-        forces = self._forces(forces)
-        return np.concatenate([forces.sum(axis=0) - self.force,
-                               cross_rows(self.arms, forces).sum(axis=0) - self.torque])
+        out = np.empty(6)
+        wrench_residual(self.arms, np.ascontiguousarray(self._forces(forces)), self.wrench,
+                        out)  # compiled: problem_geometry
+        return out
 
     def sphere_miss(self, forces: np.ndarray) -> np.ndarray:
         """Per-rope perpendicular miss of (12), N ``(n,)``: ``(r/|a|)|F| - |a/|a| x F|``.
 
         Negative means satisfied with room to spare; see ``Violations.sphere``.
         """
-        forces = self._forces(forces)
-        unit = self.axes / self.axis_norms[:, None]
-        mags = np.sqrt(np.einsum("ij,ij->i", forces, forces))
-        perp = np.sqrt(np.einsum("ij,ij->i", *(2 * (cross_rows(unit, forces),))))
-        return self.sphere_radius / self.axis_norms * mags - perp
+        out = np.empty(self.n)
+        sphere_misses(self.axes, self.axis_norms, self.sphere_radius,
+                      np.ascontiguousarray(self._forces(forces)), out)  # problem_geometry
+        return out
 
     @property
     def carrier_slope(self) -> float | None:

@@ -1,7 +1,8 @@
 """The geometry of the allocation problem, compiled: the checks and derived arrays of
 ``AllocationProblem.updated`` in one pass (``_geometry``: ``R p_i``, ``a_i``, ``|a_i|``, the
-slack of (11)-(12)), the matrix of (10) (``equality_rows``) and the row-wise cross product
-every allocator uses (``cross_rows``)."""
+slack of (11)-(12)), the matrix of (10) (``equality_rows``), the residual of (10) and the
+miss of (12) of given forces (``wrench_residual``, ``sphere_misses``) and the row-wise cross
+product every allocator uses (``cross_rows``)."""
 
 from __future__ import annotations
 
@@ -74,4 +75,35 @@ def equality_rows(arms, mat):
         mat[5, i, 0], mat[5, i, 1] = -ay, ax
 
 
-__all__ = ["cross_rows", "equality_rows"]
+@njit(cache=True)
+def wrench_residual(arms, forces, wrench, out):
+    """``(sum F_i - f, sum arm_i x F_i - tau)`` of (10) into ``out`` ``(6,)``."""
+    for r in range(6):
+        out[r] = 0.0
+    for i in range(forces.shape[0]):
+        ax, ay, az = arms[i, 0], arms[i, 1], arms[i, 2]
+        fx, fy, fz = forces[i, 0], forces[i, 1], forces[i, 2]
+        out[0] += fx
+        out[1] += fy
+        out[2] += fz
+        out[3] += ay * fz - az * fy
+        out[4] += az * fx - ax * fz
+        out[5] += ax * fy - ay * fx
+    for r in range(6):
+        out[r] -= wrench[r]
+
+
+@njit(cache=True)
+def sphere_misses(axes, norms, radius, forces, out):
+    """Per-rope perpendicular miss of (12) into ``out`` ``(n,)``: ``(r/|a|)|F| - |a/|a| x
+    F|`` (N; negative when satisfied with room to spare)."""
+    for i in range(forces.shape[0]):
+        norm = norms[i]
+        ux, uy, uz = axes[i, 0] / norm, axes[i, 1] / norm, axes[i, 2] / norm
+        fx, fy, fz = forces[i, 0], forces[i, 1], forces[i, 2]
+        cx, cy, cz = uy * fz - uz * fy, uz * fx - ux * fz, ux * fy - uy * fx
+        out[i] = (radius / norm * math.sqrt(fx * fx + fy * fy + fz * fz)
+                  - math.sqrt(cx * cx + cy * cy + cz * cz))
+
+
+__all__ = ["cross_rows", "equality_rows", "sphere_misses", "wrench_residual"]
