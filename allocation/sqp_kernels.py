@@ -123,6 +123,15 @@ def inequality_jacobian(x, unit, cone_keep, cone_weight, bounded, bound_weight, 
 
 
 @njit(cache=True)
+def smooth_norms(x, eps2):
+    """The smoothed (14) ``sum_i sqrt(|F_i|^2 + eps^2)`` of forces ``x`` ``(3k,)``."""
+    total = 0.0
+    for i in range(x.shape[0] // 3):
+        total += math.sqrt(x[3 * i] ** 2 + x[3 * i + 1] ** 2 + x[3 * i + 2] ** 2 + eps2)
+    return total
+
+
+@njit(cache=True)
 def program_value(blocks, y, matrix, wrench, unit, cone_keep, cone_weight, bounded,
                   bound_weight, caps2, eps2, tie_break, x, constraints):
     """``RopeProgram.value`` without rate rows: writes ``x = T y``, the rows of (10) and
@@ -136,13 +145,10 @@ def program_value(blocks, y, matrix, wrench, unit, cone_keep, cone_weight, bound
         constraints[r] = total - wrench[r]
     inequalities(x, unit, cone_keep, cone_weight, bounded, bound_weight, caps2,
                  constraints[meq:])
-    norms = 0.0
     squares = 0.0
     for i in range(blocks.shape[0]):
-        sq = x[3 * i] ** 2 + x[3 * i + 1] ** 2 + x[3 * i + 2] ** 2
-        norms += math.sqrt(sq + eps2)
-        squares += sq
-    return norms + 0.5 * tie_break * squares
+        squares += x[3 * i] ** 2 + x[3 * i + 1] ** 2 + x[3 * i + 2] ** 2
+    return smooth_norms(x, eps2) + 0.5 * tie_break * squares
 
 
 @njit(cache=True)
@@ -237,4 +243,4 @@ def violation(x, unit, ratio, bounded, caps):
 
 __all__ = ["RADIAL_STRETCH", "inequalities", "inequality_jacobian", "phase_gradient",
            "phase_value", "program_gradient", "program_value", "residual", "scaling",
-           "unscaled", "violation"]
+           "smooth_norms", "unscaled", "violation"]

@@ -36,6 +36,7 @@ from .sqp_kernels import (
     program_value,
     residual,
     scaling,
+    smooth_norms,
     violation,
 )
 from .sqp_layout import EQUALITY_ROWS, RopeLayout, equality_blocks
@@ -203,8 +204,7 @@ class RopeProgram:
     # -- measuring, in forces x -------------------------------------------------------------
     def objective(self, x: np.ndarray) -> float:
         """The smoothed (14) at ``x`` ``(3k,)``, N."""
-        forces = x.reshape(self.k, 3)
-        return float(np.sqrt((forces * forces).sum(axis=1) + self.eps2).sum())
+        return float(smooth_norms(np.ascontiguousarray(x, dtype=float), self.eps2))
 
     def residual(self, x: np.ndarray) -> float:
         """Max abs residual of all six rows of (10) at ``x`` ``(3k,)`` (N, N m)."""
