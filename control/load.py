@@ -154,31 +154,28 @@ class LoadController:
         GimbalLockError
             At |cos theta| < GIMBAL_TOLERANCE.
         """
-        if not _wrench_rows(load, reference, self._gains, self._mass, self._gravity,
-                            self._inertia, out):
+        if not _wrench(load, reference, self._gains, self._mass, self._gravity,
+                       self._inertia, out):
             raise GimbalLockError("load_controller.attitude", load[3:6].copy(),
                                   "pitch at +-pi/2: the Euler-angle model is singular there")
 
 
 @njit(cache=True)
-def _wrench_rows(load, ref, gains, mass, gravity, inertia, out):
-    """``_wrench`` on the load state ``(12,)``, the reference rows ``(6, 3)`` and the gains
-    ``(4, 3)`` (k_p^xi, k_d^xi, k_p^eta, k_d^eta)."""
-    return _wrench(ref[0], ref[1], ref[2], ref[3], ref[4], ref[5], load[0:3], load[3:6],
-                   load[6:9], load[9:12], gains[0], gains[1], gains[2], gains[3], mass,
-                   gravity, inertia, out)
-
-
-@njit(cache=True)
-def _wrench(ref_x, ref_v, ref_a, ref_eta, ref_rate, ref_rate_dot, xi, eta, xi_dot, eta_dot,
-            kp_p, kd_p, kp_a, kd_a, mass, gravity, inertia, out):
-    """(6)-(9) into the rows of ``out`` ``(10, 3)``: ``f``, ``tau_w``, ``tau_eta``, ``v_xi``,
-    ``v_eta``, ``e_xi``, ``e_eta``, then the load's rotation ``R`` (3 rows). Returns False
-    at |cos theta| < GIMBAL_TOLERANCE (``e_xi`` and ``e_eta`` written, the rest not).
+def _wrench(load, ref, gains, mass, gravity, inertia, out):
+    """(6)-(9) for the load state ``load`` ``(12,)`` = ``[xi, eta, xi_dot, eta_dot]``, the
+    reference rows ``ref`` ``(6, 3)`` (``LoadReference``'s fields) and the ``gains`` ``(4, 3)``
+    (k_p^xi, k_d^xi, k_p^eta, k_d^eta) into the rows of ``out`` ``(10, 3)``: ``f``,
+    ``tau_w``, ``tau_eta``, ``v_xi``, ``v_eta``, ``e_xi``, ``e_eta``, then the load's rotation
+    ``R`` (3 rows). Returns False at |cos theta| < GIMBAL_TOLERANCE (``e_xi`` and ``e_eta``
+    written, the rest not).
 
     Computed without inverting a rate map: with ``omega = W eta_dot`` (body rate),
     ``tau_b = J (W v_eta + W_dot eta_dot) + omega x (J omega)``, ``tau_eta = W^T tau_b`` and
     ``tau_w = R tau_b`` (NOTES 1-2)."""
+    ref_x, ref_v, ref_a, ref_eta, ref_rate, ref_rate_dot = ref[0], ref[1], ref[2], ref[3], \
+        ref[4], ref[5]
+    xi, eta, xi_dot, eta_dot = load[0:3], load[3:6], load[6:9], load[9:12]
+    kp_p, kd_p, kp_a, kd_a = gains[0], gains[1], gains[2], gains[3]
     for c in range(3):
         # (6), (9): translation
         e = ref_x[c] - xi[c]

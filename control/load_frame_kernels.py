@@ -106,37 +106,34 @@ def _world_references(position, velocity, rotation, c, s, yaw_rate, omega, accel
         v0, v1, v2 = raw[i, 0], raw[i, 1], raw[i, 2]
         q0, q1, q2 = v0 * c + v1 * -s + v2 * 0.0, v0 * s + v1 * c + v2 * 0.0, \
             v0 * 0.0 + v1 * 0.0 + v2 * 1.0  # H h
-        s0, s1, s2 = _cross(w0, w1, w2, r0, r1, r2)  # w x R p
-        t0, t1, t2 = _e3_cross(h0, h1, h2)
-        t0, t1, t2 = yaw_rate * t0, yaw_rate * t1, yaw_rate * t2  # psi' e3 x H h_f
+        # cross products as the row-vector products v @ [a]_x^T (a x v) and v @ [e3]_x^T
+        s0 = r0 * 0.0 + r1 * -w2 + r2 * w1  # w x R p
+        s1 = r0 * w2 + r1 * 0.0 + r2 * -w0
+        s2 = r0 * -w1 + r1 * w0 + r2 * 0.0
+        t0 = yaw_rate * (h0 * 0.0 + h1 * -1.0 + h2 * 0.0)  # psi' e3 x H h_f
+        t1 = yaw_rate * (h0 * 1.0 + h1 * 0.0 + h2 * 0.0)
+        t2 = yaw_rate * (h0 * 0.0 + h1 * 0.0 + h2 * 0.0)
         x0, x1, x2 = position[0] + r0, position[1] + r1, position[2] + r2
         refs[0, i, 0], refs[0, i, 1], refs[0, i, 2] = x0 + h0, x1 + h1, x2 + h2
         points[i, 0], points[i, 1], points[i, 2] = x0 + q0, x1 + q1, x2 + q2
         refs[1, i, 0] = velocity[0] + s0 + t0 + d0
         refs[1, i, 1] = velocity[1] + s1 + t1 + d1
         refs[1, i, 2] = velocity[2] + s2 + t2 + d2
-        e0, e1, e2 = _cross(a0, a1, a2, r0, r1, r2)  # alpha x R p
-        f0, f1, f2 = _cross(w0, w1, w2, s0, s1, s2)  # w x (w x R p)
-        y0, y1, y2 = _e3_cross(yaw_acceleration * h0 + yaw_rate * t0 + 2.0 * yaw_rate * d0,
-                               yaw_acceleration * h1 + yaw_rate * t1 + 2.0 * yaw_rate * d1,
-                               yaw_acceleration * h2 + yaw_rate * t2 + 2.0 * yaw_rate * d2)
+        e0 = r0 * 0.0 + r1 * -a2 + r2 * a1  # alpha x R p
+        e1 = r0 * a2 + r1 * 0.0 + r2 * -a0
+        e2 = r0 * -a1 + r1 * a0 + r2 * 0.0
+        f0 = s0 * 0.0 + s1 * -w2 + s2 * w1  # w x (w x R p)
+        f1 = s0 * w2 + s1 * 0.0 + s2 * -w0
+        f2 = s0 * -w1 + s1 * w0 + s2 * 0.0
+        u0 = yaw_acceleration * h0 + yaw_rate * t0 + 2.0 * yaw_rate * d0
+        u1 = yaw_acceleration * h1 + yaw_rate * t1 + 2.0 * yaw_rate * d1
+        u2 = yaw_acceleration * h2 + yaw_rate * t2 + 2.0 * yaw_rate * d2
+        y0 = u0 * 0.0 + u1 * -1.0 + u2 * 0.0  # e3 x (psi'' H h_f + psi' turn + 2 psi' H h_f')
+        y1 = u0 * 1.0 + u1 * 0.0 + u2 * 0.0
+        y2 = u0 * 0.0 + u1 * 0.0 + u2 * 0.0
         refs[2, i, 0] = acceleration[0] + e0 + f0 + y0 + g0
         refs[2, i, 1] = acceleration[1] + e1 + f1 + y1 + g1
         refs[2, i, 2] = acceleration[2] + e2 + f2 + y2 + g2
-
-
-@njit(cache=True)
-def _cross(a0, a1, a2, b0, b1, b2):
-    """``a x b`` as ``b @ [a]_x^T`` (three floats)."""
-    return (b0 * 0.0 + b1 * -a2 + b2 * a1, b0 * a2 + b1 * 0.0 + b2 * -a0,
-            b0 * -a1 + b1 * a0 + b2 * 0.0)
-
-
-@njit(cache=True)
-def _e3_cross(v0, v1, v2):
-    """``e3 x v`` as ``v @ [e3]_x^T`` (three floats)."""
-    return (v0 * 0.0 + v1 * -1.0 + v2 * 0.0, v0 * 1.0 + v1 * 0.0 + v2 * 0.0,
-            v0 * 0.0 + v1 * 0.0 + v2 * 0.0)
 
 
 @njit(cache=True)
@@ -162,7 +159,7 @@ def _sample(load, rotation, v_position, v_attitude, forces, lengths, tie, slack_
     for i in range(n):
         for j in range(3):
             raw[i, j] = lengths[i] * directions[i, j]
-    for i in range(n):  # loops, not slice assignments (see dynamics.system_kernel._copy)
+    for i in range(n):  # loops, not slice assignments (see dynamics.system_kernel.rk4)
         for j in range(3):
             filtered[0, i, j] = filter_value[i, j]
             filtered[1, i, j] = filter_rate[i, j]

@@ -242,7 +242,7 @@ def _control(quads, refs, force, yaw, params, gains, inertia, mix_t, filter_valu
     if params[RATE_LIMITED] > 0.0:
         _slew_limit(command, last, params[MAX_STEP], clamped)
     value, rate, accel = vectors[ETA_R], vectors[ETA_R + 1], vectors[ETA_R + 2]
-    for i in range(n):  # loops, not slice assignments (see system_kernel._copy)
+    for i in range(n):  # loops, not slice assignments (see dynamics.system_kernel.rk4)
         for c in range(3):
             last[i, c] = command[i, c]
             value[i, c] = filter_value[i, c]

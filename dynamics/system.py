@@ -210,15 +210,11 @@ class CoupledSystem:
             rope_forces.setflags(write=False)
         intact = ones if rope_intact is None else rope_intact.astype(float)
         motor = ones if motor_ok is None else motor_ok.astype(float)
-        out = np.empty_like(x)
-        code = kernel.advance(
-            rotor_speeds_sq, rope_forces, intact, motor, self._elastic,
-            self._max_speed_sq, self._unmix, self._weight, self._stiff, self._damp,
-            self._thrust, self._torque, self._base, self._held_forces, self._held_stiff,
-            self._held_damp, t, x, dt, substeps, self._wind_kind, self._gust,
-            self._wind_table(t, dt, substeps), self._rest, self.tie_points, self._inv_mass,
-            self._inertia, self._inv_inertia, self._wind_mask, out)
-        return self._checked(code, out, t, dt)
+        kernel.hold(rotor_speeds_sq, rope_forces, intact, motor, self._elastic,
+                    self._max_speed_sq, self._unmix, self._weight, self._stiff, self._damp,
+                    self._thrust, self._torque, self._base, self._held_forces,
+                    self._held_stiff, self._held_damp)
+        return self._rk4(t, x, dt, substeps)
 
     def _wind_table(self, t: float, dt: float, substeps: int) -> np.ndarray:
         """The wind force at each RK4 stage time ``(substeps, 3, 3)`` for a wind that is not a

@@ -215,14 +215,6 @@ def _wind(kind, t, k, stage, gust, table):
 
 
 @njit(cache=True)
-def _copy(src, dst):
-    """``dst[:] = src`` for 1-D arrays, as a loop (a slice assignment brings numba's
-    shape-mismatch error formatting, seconds of compilation, into every kernel using it)."""
-    for j in range(src.shape[0]):
-        dst[j] = src[j]
-
-
-@njit(cache=True)
 def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, thrust, torque, base,
         held_forces, stiff, damp, rest, tie, inv_mass, inertia, inv_inertia, wind_mask, out):
     """``substeps`` classic RK4 steps of ``dt / substeps`` from ``x`` into ``out``, the input
@@ -241,46 +233,39 @@ def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, thrust, torque, bas
         wx, wy, wz = _wind(wind_kind, tk, k, 0, gust, table)
         if derivative(cur, wx, wy, wz, elastic, thrust, torque, base, held_forces, stiff, damp,
                       rest, tie, inv_mass, inertia, inv_inertia, wind_mask, k1) != OK:
-            _copy(cur, out)
+            for j in range(size):  # a loop: a slice assignment compiles numba's shape-error
+                # formatting (seconds of first-run compilation)
+                out[j] = cur[j]
             return GIMBAL
         for j in range(size):
             stage[j] = cur[j] + (0.5 * h) * k1[j]
         wx, wy, wz = _wind(wind_kind, tk + 0.5 * h, k, 1, gust, table)
         if derivative(stage, wx, wy, wz, elastic, thrust, torque, base, held_forces, stiff,
                       damp, rest, tie, inv_mass, inertia, inv_inertia, wind_mask, k2) != OK:
-            _copy(stage, out)
+            for j in range(size):
+                out[j] = stage[j]
             return GIMBAL
         for j in range(size):
             stage[j] = cur[j] + (0.5 * h) * k2[j]
         if derivative(stage, wx, wy, wz, elastic, thrust, torque, base, held_forces, stiff,
                       damp, rest, tie, inv_mass, inertia, inv_inertia, wind_mask, k3) != OK:
-            _copy(stage, out)
+            for j in range(size):
+                out[j] = stage[j]
             return GIMBAL
         for j in range(size):
             stage[j] = cur[j] + h * k3[j]
         wx, wy, wz = _wind(wind_kind, tk + h, k, 2, gust, table)
         if derivative(stage, wx, wy, wz, elastic, thrust, torque, base, held_forces, stiff,
                       damp, rest, tie, inv_mass, inertia, inv_inertia, wind_mask, k4) != OK:
-            _copy(stage, out)
+            for j in range(size):
+                out[j] = stage[j]
             return GIMBAL
         for j in range(size):
             cur[j] = cur[j] + (h / 6.0) * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
-    _copy(cur, out)
+    for j in range(size):
+        out[j] = cur[j]
     for j in range(size):
         if not math.isfinite(cur[j]):
             return NOT_FINITE
     return OK
 
-
-@njit(cache=True)
-def advance(rotor_speeds_sq, rope_forces, intact, motor, elastic, max_speed_sq, unmix, weight,
-            stiffness, damping, thrust, torque, base, held_forces, stiff, damp, t, x, dt,
-            substeps, wind_kind, gust, table, rest, tie, inv_mass, inertia, inv_inertia,
-            wind_mask, out):
-    """``hold`` then ``rk4``: one sample of a closed loop in one call (the arguments are
-    theirs). Returns ``rk4``'s code."""
-    hold(rotor_speeds_sq, rope_forces, intact, motor, elastic, max_speed_sq, unmix, weight,
-         stiffness, damping, thrust, torque, base, held_forces, stiff, damp)
-    return rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, thrust, torque, base,
-               held_forces, stiff, damp, rest, tie, inv_mass, inertia, inv_inertia, wind_mask,
-               out)

@@ -189,19 +189,14 @@ def _record(k, x, reference, wrench, references, points, forces, applied, speeds
             count += saturated[i, j]
         log_saturated[k, i] = count
         log_envelope[k, i] = clamped[i]
-        log_w_norm[k, i, 0] = _norm(w_xi[i])
-        log_w_norm[k, i, 1] = _norm(w_eta[i])
+        a = b = 0.0
+        for h in range(w_xi.shape[1]):
+            for j in range(3):
+                a += w_xi[i, h, j] * w_xi[i, h, j]
+                b += w_eta[i, h, j] * w_eta[i, h, j]
+        log_w_norm[k, i, 0] = math.sqrt(a)
+        log_w_norm[k, i, 1] = math.sqrt(b)
     for h in range(w_xi.shape[1]):
         for j in range(3):
             log_w_first[k, 0, h, j] = w_xi[0, h, j]
             log_w_first[k, 1, h, j] = w_eta[0, h, j]
-
-
-@njit(cache=True)
-def _norm(w):
-    """The Frobenius norm of ``w`` ``(rows, 3)``."""
-    total = 0.0
-    for h in range(w.shape[0]):
-        for j in range(3):
-            total += w[h, j] * w[h, j]
-    return math.sqrt(total)
