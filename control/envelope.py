@@ -114,6 +114,55 @@ def _slew_limit(command, previous, max_step, limited):
             command[i, c] = previous[i, c] + bounded
 
 
+def limit_position_error(v_hat: np.ndarray, errors: np.ndarray, kp: np.ndarray,
+                         max_error: float) -> np.ndarray:
+    """The position loop's anti-windup: the proportional term of (26) as if each quad-rotor's
+    HORIZONTAL position error were at most ``max_error`` long (its direction kept), in place.
+
+    A survivor far from its reference (a transition it could not fly, a limit cycle of the
+    saturated loop) otherwise asks ``k_p |e|`` of horizontal acceleration, which the
+    envelope clips; the vehicle arrives at full tilt with the speed that ``k_p |e|`` built up,
+    overshoots, and the clipped loop settles into a limit cycle tens of metres wide. With the
+    error saturated the loop chases at the relative speed ``k_p max_error / k_d`` (the PD's
+    terms balance) and lands without overshoot. The vertical error is left alone (vertical
+    before horizontal).
+
+    Parameters
+    ----------
+    v_hat : ndarray, shape (n, 3)
+        The pseudo-controls of (26) before the adaptive term; columns 0 and 1 are corrected in
+        place.
+    errors : ndarray, shape (n, >= 2)
+        The position errors ``reference - position`` (columns 0 and 1 read).
+    kp : ndarray, shape (3,)
+        The proportional gains.
+    max_error : float
+        The horizontal error (m) the proportional term sees at most, ``math.inf`` for none.
+
+    Returns
+    -------
+    ndarray, shape (n,), bool
+        Which rows were limited.
+    """
+    limited = np.zeros(v_hat.shape[0], dtype=np.bool_)
+    _limit_position_error(v_hat, errors, np.asarray(kp, dtype=float), float(max_error),
+                          limited)
+    return limited
+
+
+@njit(cache=True)
+def _limit_position_error(v_hat, errors, kp, max_error, limited):
+    """``limit_position_error`` into ``limited`` ``(n,)``, ``v_hat`` in place."""
+    for i in range(v_hat.shape[0]):
+        ex, ey = errors[i, 0], errors[i, 1]
+        norm = math.sqrt(ex * ex + ey * ey)
+        limited[i] = norm > max_error
+        if limited[i]:  # k_p e -> k_p e max_error / |e|: the excess taken off
+            cut = (norm - max_error) / norm
+            v_hat[i, 0] -= kp[0] * ex * cut
+            v_hat[i, 1] -= kp[1] * ey * cut
+
+
 def tilt_of(thrust: np.ndarray) -> np.ndarray:
     """The angle of each thrust vector from the vertical (rad) ``(n,)`` for ``(n, 3)``."""
     h = np.hypot(thrust[:, 0], thrust[:, 1])
@@ -144,4 +193,5 @@ def horizontal_budget(weight: float, rope_vertical: np.ndarray, rope_horizontal:
     return np.maximum(room - rope_horizontal, 0.0) / mass
 
 
-__all__ = ["horizontal_budget", "limit_thrust", "slew_limit", "tilt_of"]
+__all__ = ["horizontal_budget", "limit_position_error", "limit_thrust", "slew_limit",
+           "tilt_of"]

@@ -86,12 +86,18 @@ class ThrustEnvelope:
     - ``max_tilt_rate``: largest rate (rad/s) of the roll and pitch commands
       (``control.envelope.slew_limit``) once ``QuadController.limit_tilt_rate`` engages it;
       ``inf`` for none.
+    - ``max_position_error``: the largest horizontal position error (m) the proportional term
+      of (26) sees once ``QuadController.limit_tilt_rate`` engages the limits
+      (``control.envelope.limit_position_error``); while they are engaged the adaptive
+      element does not learn on a sample where the envelope changed Phi (the anti-windup of
+      the saturated loop); ``inf`` for none.
     """
 
     min_lift_fraction: float = 0.1
     max_tilt: float = math.pi / 3.0
     max_thrust: float = math.inf
     max_tilt_rate: float = math.inf
+    max_position_error: float = math.inf
 
     def __post_init__(self) -> None:
         frac = positive("envelope.min_lift_fraction", self.min_lift_fraction)
@@ -108,6 +114,11 @@ class ThrustEnvelope:
         if not rate > 0.0:
             raise ModelError("envelope.max_tilt_rate", self.max_tilt_rate, "must be > 0")
         object.__setattr__(self, "max_tilt_rate", rate)
+        limit = float(self.max_position_error)
+        if not limit > 0.0:
+            raise ModelError("envelope.max_position_error", self.max_position_error,
+                             "must be > 0")
+        object.__setattr__(self, "max_position_error", limit)
 
 
 DEFAULT_ATTITUDE_FILTER = FilterSpec(frequency=25.0, damping=1.0)
@@ -259,7 +270,8 @@ class QuadController:
             math.tan(envelope.max_tilt), envelope.max_thrust, self._max_step,
             float(model.max_rotor_speed) ** 2,
             float(self._mix_t[0, 0]),  # w_j^2 per newton of thrust, 1/(4 B)
-            a._alpha, b._alpha, 0.0, float(a.enabled), float(b.enabled))
+            a._alpha, b._alpha, 0.0, float(a.enabled), float(b.enabled),
+            envelope.max_position_error)
         self._params[qk.FILTER:] = (f._a00, f._a01, f._a10, f._a11, f._b0, f._b1, f._inv_dt)
         n = self.n
         # the compiled sample's buffers (``step``): the rows of quad_kernels.VECTORS, |Phi|,
@@ -304,10 +316,13 @@ class QuadController:
         return self.adaptive_position._W, self.adaptive_attitude._W
 
     def limit_tilt_rate(self, on: bool = True) -> None:
-        """Bound the roll and pitch commands' rate by ``envelope.max_tilt_rate`` from the
-        next ``update`` on (``on``) or stop (a failure response engages it at detection:
-        in nominal flight a rate limit inside the position loop only adds lag)."""
-        self._params[qk.RATE_LIMITED] = float(bool(on) and self._max_step < math.inf)
+        """Engage the envelope's limits of a saturated loop from the next ``update`` on
+        (``on``) or release them: the roll and pitch commands' rate within
+        ``envelope.max_tilt_rate``, the horizontal error of the proportional term within
+        ``envelope.max_position_error``, and no learning on a sample the envelope clipped
+        (a failure response engages them at detection: in nominal flight they only add
+        lag)."""
+        self._params[qk.RATE_LIMITED] = float(bool(on))
 
     # -- one sample -----------------------------------------------------------------------
     def update(self, position: np.ndarray, attitude: np.ndarray, velocity: np.ndarray,

@@ -16,7 +16,7 @@ from dynamics.rotations import GIMBAL_TOLERANCE
 
 from .adaptive import _forward_kernel, _learn_kernel
 from .command import _filter_step
-from .envelope import _limit_thrust, _slew_limit
+from .envelope import _limit_position_error, _limit_thrust, _slew_limit
 
 _TWO_PI = 2.0 * math.pi
 
@@ -167,11 +167,12 @@ OK, GIMBAL, NOT_FINITE = 0, 1, 2
 """Return codes of ``_control``: done, a pitch at gimbal lock, a non-finite attitude command."""
 
 (MASS, WEIGHT, MIN_LIFT, TAN_TILT, MAX_THRUST, MAX_STEP, TOP, SHARE, XI_ALPHA, ETA_ALPHA,
- RATE_LIMITED, XI_ON, ETA_ON, FILTER) = range(14)
+ RATE_LIMITED, XI_ON, ETA_ON, MAX_ERROR, FILTER) = range(15)
 """Entries of ``_control``'s ``params``: m_q, m_q g, the envelope's floor, tan(max_tilt),
 max_thrust and command step, w_max^2, 1 / (4 B_o), each channel's sigmoid slope, the flags
-(1.0 or 0.0) of the rate limit and of each channel, then the attitude filter's a00, a01,
-a10, a11, b0, b1, 1 / dt (7 entries from ``FILTER``)."""
+(1.0 or 0.0) of the engaged limits (``QuadController.limit_tilt_rate``) and of each channel,
+the envelope's ``max_position_error``, then the attitude filter's a00, a01, a10, a11, b0, b1,
+1 / dt (7 entries from ``FILTER``)."""
 PARAMS = FILTER + 7
 
 V_A, V, PHI, COMMAND, ETA_R, TORQUE, TORQUE_SCALE, LAST_COMMAND = 0, 2, 4, 5, 6, 9, 10, 11
@@ -225,6 +226,10 @@ def _control(quads, refs, force, yaw, params, gains, inertia, mix_t, filter_valu
     # -- translation (23)-(28), NOTES 4 --------------------------------------------------
     _pd_errors(refs[0], xi, refs[1], xi_dot, refs[2], gains[0], gains[1], False, e_xi, q[0],
                vectors[V_A])
+    engaged = params[RATE_LIMITED] > 0.0
+    if engaged:  # the anti-windup of a saturated loop (control.envelope)
+        _limit_position_error(vectors[V_A], e_xi, gains[0], params[MAX_ERROR],
+                              np.empty(n, dtype=np.bool_))
     v_xi = vectors[V]
     _channel_output(params[XI_ON] > 0.0, q[0], xi_scale, xi_V, xi_W, params[XI_ALPHA],
                     xi_q_bar, xi_z, xi_s_bar, vectors[V_A], v_xi)
@@ -239,7 +244,7 @@ def _control(quads, refs, force, yaw, params, gains, inertia, mix_t, filter_valu
     # -- attitude command (NOTES 4 replacing (29)), (30)-(31) via the filter ---------------
     command, last = vectors[COMMAND], vectors[LAST_COMMAND]
     _attitude_command(thrust_vec, yaw, trig, filter_value, command, thrust)
-    if params[RATE_LIMITED] > 0.0:
+    if engaged and params[MAX_STEP] < math.inf:
         _slew_limit(command, last, params[MAX_STEP], clamped)
     value, rate, accel = vectors[ETA_R], vectors[ETA_R + 1], vectors[ETA_R + 2]
     for i in range(n):  # loops, not slice assignments (see dynamics.system_kernel.rk4)
@@ -262,7 +267,16 @@ def _control(quads, refs, force, yaw, params, gains, inertia, mix_t, filter_valu
     _body_torque(trig, eta_dot, v_eta, inertia, vectors[TORQUE])
     # -- adaptation (38): one Euler step of each channel's weights --------------------------
     if params[XI_ON] > 0.0:
-        _learn_kernel(xi_W, xi_V, xi_q_bar, xi_z, xi_s_bar, e_xi, xi_pb, xi_rates[0],
+        learning = e_xi
+        if engaged and clamped.any():
+            # anti-windup: a clipped sample's position error says nothing about the model
+            # error (the shortfall is the envelope's); with zero errors (38) leaves the
+            # translation weights be
+            learning = e_xi.copy()
+            for i in range(n):
+                if clamped[i]:
+                    learning[i, :] = 0.0
+        _learn_kernel(xi_W, xi_V, xi_q_bar, xi_z, xi_s_bar, learning, xi_pb, xi_rates[0],
                       xi_rates[1], xi_rates[2], xi_rates[3], xi_rates[4])
     if params[ETA_ON] > 0.0:
         _learn_kernel(eta_W, eta_V, eta_q_bar, eta_z, eta_s_bar, e_eta, eta_pb, eta_rates[0],

@@ -13,13 +13,17 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from control.command import FilterSpec
-from control.envelope import limit_thrust, slew_limit, tilt_of
+from control.adaptive import AdaptiveParams
+from control.command import FilteredCommand
+from control.envelope import limit_position_error, limit_thrust, slew_limit, tilt_of
 from control.load_frame import LoadFrameCommandGenerator
+from control.quad import QuadController, QuadGains, ThrustEnvelope
 from control.transition import PEAK_ACCELERATION, blend, min_jerk, transition_durations
 from studies.errors import DivergenceError, ScenarioError
 from studies.failure import FailureSpec, SurvivabilityGrid, failure_metrics, survivability
 from studies.loop import simulate
 from studies.scenario import Scenario
+from tests.quad_plant import paper_quad
 
 TIE = np.array([[2.0, 1.0, 0.2], [2.0, -1.0, 0.2], [-2.0, -1.0, 0.2], [-2.0, 1.0, 0.2]])
 finite = st.floats(-200.0, 200.0, allow_nan=False)
@@ -61,6 +65,53 @@ def test_the_command_slew_limit_bounds_every_step():
     assert active.tolist() == [True, False, True]
     assert np.all(np.abs(command[:, :2]) <= 0.02 + 1e-15)
     assert command[:, 2].tolist() == [1.0, 0.0, 2.0]  # the yaw is not the envelope's
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(float, (5, 3), elements=finite), arrays(float, (5, 3), elements=finite),
+       st.floats(0.05, 5.0))
+def test_the_position_error_limit_caps_the_horizontal_proportional_term(v_hat, errors,
+                                                                         max_error):
+    kp = np.array([16.0, 12.0, 20.0])
+    out = v_hat.copy()
+    limited = limit_position_error(out, errors, kp, max_error)
+    norm = np.hypot(errors[:, 0], errors[:, 1])
+    assert np.array_equal(limited, norm > max_error)
+    # what the proportional term now sees: the error's horizontal part, at most max_error
+    # long, in its own direction; the vertical and the rest of v_hat untouched
+    seen = errors[:, :2] - (v_hat[:, :2] - out[:, :2]) / kp[:2]
+    assert np.all(np.hypot(seen[:, 0], seen[:, 1]) <= max_error * (1 + 1e-9) + 1e-12)
+    assert np.allclose(seen[:, 0] * errors[:, 1] - seen[:, 1] * errors[:, 0], 0.0, atol=1e-6)
+    assert np.all(seen[:, 0] * errors[:, 0] + seen[:, 1] * errors[:, 1] >= 0.0)
+    assert np.array_equal(out[:, 2], v_hat[:, 2])
+    assert np.array_equal(out[~limited], v_hat[~limited])
+
+
+def test_the_engaged_limits_keep_a_far_survivor_from_winding_up():
+    """A quad-rotor 30 m from its reference: free, the position loop asks k_p 30 m of
+    acceleration and its adaptive element learns from the clipped samples; with the limits
+    engaged (as a failure response does at detection) the proportional term sees 0.4 m and
+    the translation weights stay where they were while the envelope clips."""
+    model = paper_quad()
+    at, rest = np.zeros((1, 3)), np.zeros((1, 3))
+    reference = FilteredCommand(np.array([[30.0, 0.0, 0.0]]), rest, rest)
+    rope = np.array([[0.0, 0.0, -5.0]])
+    asked = {}
+    for engaged in (False, True):
+        ctl = QuadController(model, QuadGains(), 1, 0.02,
+                             adaptive_params=(AdaptiveParams(hidden=4), AdaptiveParams(
+                                 enabled=False)),
+                             envelope=ThrustEnvelope(max_tilt=0.55, max_position_error=0.4))
+        ctl.reset(at, rest, rest, rest)
+        ctl.limit_tilt_rate(engaged)
+        before = ctl.adaptive_position.W.copy()
+        cmd = ctl.update(at, rest, rest, rest, reference, rope, 0.0)
+        assert cmd.envelope_clamped.all()
+        learnt = not np.array_equal(ctl.adaptive_position.W, before)
+        asked[engaged] = (cmd.v_position[0, 0] + cmd.adaptive_output[0, 0], learnt)
+        assert cmd.position_error[0, 0] == 30.0  # the error itself is reported as it is
+    assert asked[False] == (pytest.approx(16.0 * 30.0), True)
+    assert asked[True] == (pytest.approx(16.0 * 0.4), False)
 
 
 # -- the transition -------------------------------------------------------------------------
@@ -148,6 +199,7 @@ def test_the_flyable_response_is_every_scenarios_default():
     ({"failure_response.colour": 1}, "failure_response.colour"),
     ({"quad_control.max_tilt": 1.6}, "quad_control.max_tilt"),
     ({"quad_control.max_tilt_rate": 0.0}, "quad_control.max_tilt_rate"),
+    ({"quad_control.max_position_error": -1.0}, "quad_control.max_position_error"),
 ])
 def test_bad_response_settings_name_their_field(values, field):
     with pytest.raises(ScenarioError) as info:

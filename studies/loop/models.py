@@ -37,7 +37,8 @@ def thrust_envelope(s: Scenario, model: Quadrotor) -> ThrustEnvelope:
     qc = s.quad_control
     tilt = max(qc.max_tilt - s.failure_response.tilt_margin, 0.5 * qc.max_tilt)
     top = (1.0 - s.allocation.thrust_reserve) * model.max_thrust  # the rest: attitude
-    return ThrustEnvelope(max_tilt=tilt, max_thrust=top, max_tilt_rate=qc.max_tilt_rate)
+    return ThrustEnvelope(max_tilt=tilt, max_thrust=top, max_tilt_rate=qc.max_tilt_rate,
+                          max_position_error=qc.max_position_error)
 
 
 def adaptive_params(s: Scenario) -> tuple[AdaptiveParams, AdaptiveParams]:

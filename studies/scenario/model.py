@@ -115,6 +115,13 @@ class QuadControlSection(Section):
             "failure's detection on: the 25 rad/s attitude filter turns a ramp of slope r "
             "into ~25 r rad/s^2 and the rotors give ~16 (a command step saturates them); 2 "
             "and 3 rad/s let a survivor overshoot to 1 rad in the short cut of the tests")
+    max_position_error: float = param(
+        0.4, above=0.0,
+        why="not given: m; from a failure's detection on, the proportional term of (26) sees "
+            "at most 0.4 m of horizontal error (k_p 0.4 = 6.4 m/s^2, about the envelope's "
+            "horizontal room g tan 0.55 = 6.0) and the translation's adaptive element does not "
+            "learn while the envelope clips: without this anti-windup, survivors on the "
+            "6-rope rectangle fell into limit cycles 18-37 m wide and came 0.3-0.75 m apart")
 
 
 @dataclasses.dataclass(frozen=True)
