@@ -12,9 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from control.command import FilterSpec
 from control.adaptive import AdaptiveParams
-from control.command import FilteredCommand
+from control.command import FilteredCommand, FilterSpec
 from control.envelope import limit_position_error, limit_thrust, slew_limit, tilt_of
 from control.load_frame import LoadFrameCommandGenerator
 from control.quad import QuadController, QuadGains, ThrustEnvelope
