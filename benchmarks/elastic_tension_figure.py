@@ -89,6 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         rows += rope_rows(ts, scenario, label)
         failed = {e.agent for e in scenario.failures}
         ax = axes[k, 0]
+        top = 0.0
         for i in range(1, scenario.n + 1):
             if i - 1 in failed:
                 continue
@@ -96,10 +97,11 @@ def main(argv: list[str] | None = None) -> int:
             line, = ax.plot(ts.t, pulled, lw=1.0, label=f"rope {i}: pulled")
             ax.plot(ts.t, asked, lw=0.8, ls=":", color=line.get_color(),
                     label=f"rope {i}: allocated")
+            top = max(top, float(np.nanpercentile(asked, 99)))
         for event in scenario.failures:
             ax.axvline(event.time, color="r", lw=0.8)
         ax.set_ylabel("tension (N)")
-        ax.set_ylim(bottom=0.0)
+        ax.set_ylim(0.0, 3.0 * top if top > 0.0 else None)  # a diverging run off the scale
         twin = ax.twinx()
         twin.plot(ts.t, load_tilt(ts), color="k", lw=1.2, label="load tilt")
         twin.set_ylabel("load tilt (rad)")
