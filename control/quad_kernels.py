@@ -275,7 +275,8 @@ def _control(quads, refs, force, yaw, params, gains, inertia, mix_t, filter_valu
             learning = e_xi.copy()
             for i in range(n):
                 if clamped[i]:
-                    learning[i, :] = 0.0
+                    for c in range(6):
+                        learning[i, c] = 0.0
         _learn_kernel(xi_W, xi_V, xi_q_bar, xi_z, xi_s_bar, learning, xi_pb, xi_rates[0],
                       xi_rates[1], xi_rates[2], xi_rates[3], xi_rates[4])
     if params[ETA_ON] > 0.0:
