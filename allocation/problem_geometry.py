@@ -66,7 +66,10 @@ def _geometry(tie, rot, force, torque, r_o, radius, out):
 def equality_rows(arms, mat):
     """``A`` of (10) into ``mat`` ``(6, n, 3)`` for lever arms ``arms`` ``(n, 3)``: rows 0-2
     sum the forces, rows 3-5 sum ``arm x F`` (``[arm]_x`` per rope)."""
-    mat[:, :, :] = 0.0
+    for r in range(6):
+        for i in range(arms.shape[0]):
+            for c in range(3):
+                mat[r, i, c] = 0.0
     for i in range(arms.shape[0]):
         ax, ay, az = arms[i, 0], arms[i, 1], arms[i, 2]
         mat[0, i, 0] = mat[1, i, 1] = mat[2, i, 2] = 1.0

@@ -146,7 +146,9 @@ def dense_fill(arms, blocks, mask, wrench, cap_bounds, n_faces, infinity, a, low
     zero. Returns whether every rope serves."""
     n, per = arms.shape[0], blocks.shape[2]
     caps = cap_bounds.shape[1]
-    a[:, :] = 0.0
+    for r in range(a.shape[0]):
+        for c in range(a.shape[1]):
+            a[r, c] = 0.0
     full = True
     for i in range(n):
         base = 6 + i * per
@@ -184,7 +186,9 @@ def osqp_fill(arms, blocks, mask, wrench, cap_bounds, n_faces, infinity, values,
         for j in range(caps):
             upper[base + n_faces + j] = min(cap_bounds[i, j], infinity)
         if not mask[i]:
-            values[i, :, :] = 0.0
+            for r in range(3):
+                for k in range(values.shape[2]):
+                    values[i, r, k] = 0.0
             continue
         x, y, z = arms[i, 0], arms[i, 1], arms[i, 2]
         # torque rows (4, 5) for F_x, (3, 5) for F_y, (3, 4) for F_z: the columns of [arm]_x

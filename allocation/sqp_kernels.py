@@ -23,6 +23,22 @@ RADIAL_STRETCH = 30.0
 
 
 @njit(cache=True)
+def _zero(mat):
+    """``mat[:, :] = 0`` as a loop (a slice assignment compiles numba's shape checks)."""
+    for r in range(mat.shape[0]):
+        for c in range(mat.shape[1]):
+            mat[r, c] = 0.0
+
+
+@njit(cache=True)
+def _copy(source, start, target):
+    """``target[:, :] = source[start:]`` as a loop."""
+    for r in range(target.shape[0]):
+        for c in range(target.shape[1]):
+            target[r, c] = source[start + r, c]
+
+
+@njit(cache=True)
 def scaling(x0, eps, keep, matrix, caps, blocks, scale, cone_weight, cone_keep, bound_weight,
             fixed, y0):
     """``RopeProgram.scale_at`` at forces ``x0`` ``(3k,)``: the blocks ``T_i`` and the dense
@@ -33,8 +49,8 @@ def scaling(x0, eps, keep, matrix, caps, blocks, scale, cone_weight, cone_keep, 
     meq = matrix.shape[0]
     kb = caps.shape[0]
     eps2 = eps * eps
-    scale[:, :] = 0.0
-    fixed[:, :] = 0.0
+    _zero(scale)
+    _zero(fixed)
     for i in range(k):
         fx, fy, fz = x0[3 * i], x0[3 * i + 1], x0[3 * i + 2]
         sq = fx * fx + fy * fy + fz * fz
@@ -163,7 +179,7 @@ def program_gradient(blocks, y, unit, cone_keep, cone_weight, bounded, bound_wei
         gx, gy, gz = fx * w, fy * w, fz * w
         for c in range(3):
             grad[3 * i + c] = blocks[i, c, 0] * gx + blocks[i, c, 1] * gy + blocks[i, c, 2] * gz
-    jac[:, :] = fixed
+    _copy(fixed, 0, jac)
     inequality_jacobian(x, unit, cone_keep, cone_weight, bounded, bound_weight, blocks, jac,
                         meq)
 
@@ -207,7 +223,7 @@ def phase_gradient(blocks, y, matrix, wrench, unit, cone_keep, cone_weight, boun
         gx, gy, gz = grad[3 * i], grad[3 * i + 1], grad[3 * i + 2]
         for c in range(3):
             grad[3 * i + c] = blocks[i, c, 0] * gx + blocks[i, c, 1] * gy + blocks[i, c, 2] * gz
-    jac[:, :] = fixed[meq:]
+    _copy(fixed, meq, jac)
     inequality_jacobian(x, unit, cone_keep, cone_weight, bounded, bound_weight, blocks, jac, 0)
 
 

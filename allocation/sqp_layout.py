@@ -58,7 +58,7 @@ class RopeLayout:
     span: np.ndarray | None
     gap: np.ndarray | None
     identity: np.ndarray
-    """``k`` identity blocks ``(k, 3, 3)``: the scaling ``T = I``."""
+    """``k`` identity blocks ``(k, 3, 3)``: the scaling ``T = I`` (not to be written)."""
     full: bool
     """Whether every rope serves."""
 
@@ -89,11 +89,12 @@ class RopeLayout:
         identity = np.zeros((k, 3, 3))
         identity[:, 0, 0] = identity[:, 1, 1] = identity[:, 2, 2] = 1.0
         arrays = [active, bounded, cone_rows, cone_cols, bound_rows, bound_cols, block_rows,
-                  block_cols, span, gap, identity]
+                  block_cols, span, gap]
         for arr in arrays:
             if arr is not None:
                 arr.setflags(write=False)
-        return cls(*arrays, full=bool(k == problem.n))
+        # identity stays writable: the kernels then take it as they take the scaling blocks
+        return cls(*arrays, identity=identity, full=bool(k == problem.n))
 
     @property
     def k(self) -> int:

@@ -233,7 +233,7 @@ class RopeProgram:
         forces = x.reshape(k, 3)
         # the gradients in the forces: the kernels with T = I
         grad = np.empty(nv)
-        jac = np.empty((meq + self.mineq, nv))
+        jac = np.empty((meq + self.mineq, nv), order="F")  # as the driver's (one compile)
         program_gradient(self.layout.identity, np.ascontiguousarray(x), self.unit, self.cone_keep,
                          self.cone_weight, self.bounded, self.bound_weight, self.eps2,
                          self.tie_break, np.zeros_like(jac), meq, np.empty(nv), grad, jac)
