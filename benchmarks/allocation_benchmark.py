@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark every allocator and backend on one fixed sequence of wrenches (issue 3).
+"""Benchmark every allocator and backend on one fixed sequence of wrenches.
 
 The sequence: 2,000 samples of the paper's helix flight (Section 7: rho = 10 m, Omega = 0.1
 rad/s, V_c = 0.1 m/s) for one 62.8 s turn, with the wrench a perfect load controller would

@@ -1,4 +1,4 @@
-"""Every allocator behind the one interface, on the same problems (issue 3's cross checks)."""
+"""Every allocator behind the one interface, on the same problems: the cross checks between them."""
 
 from __future__ import annotations
 
