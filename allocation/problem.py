@@ -202,11 +202,13 @@ class AllocationProblem:
         force = np.asarray(force, dtype=float)
         torque = np.asarray(torque, dtype=float)
         rot = np.asarray(rotation, dtype=float)
-        if rot.shape != (3, 3):
-            raise AllocationError("rotation", rotation, f"has shape {rot.shape}, expected (3, 3)")
-        for name, vec in (("force", force), ("torque", torque)):
-            if vec.shape != (3,):
-                raise AllocationError(name, vec, f"has shape {vec.shape}, expected (3,)")
+        if rot.shape != (3, 3) or force.shape != (3,) or torque.shape != (3,):
+            if rot.shape != (3, 3):
+                raise AllocationError("rotation", rotation,
+                                      f"has shape {rot.shape}, expected (3, 3)")
+            for name, vec in (("force", force), ("torque", torque)):
+                if vec.shape != (3,):
+                    raise AllocationError(name, vec, f"has shape {vec.shape}, expected (3,)")
         if active is None:
             mask = self.mask if self.all_active else np.ones(n, dtype=bool)
         else:
@@ -230,13 +232,10 @@ class AllocationProblem:
         new = object.__new__(AllocationProblem)
         fields = new.__dict__
         fields.update(self.__dict__)
-        for name in ("equality_matrix", "bounded", "all_active"):
-            fields.pop(name, None)  # cached: recomputed on demand
-        if mask is self.mask:
-            for name in ("bounded", "all_active"):
-                if name in self.__dict__:
-                    fields[name] = self.__dict__[name]
-        else:
+        fields.pop("equality_matrix", None)  # cached: recomputed on demand
+        if mask is not self.mask:  # and so are these (kept for the same mask)
+            fields.pop("bounded", None)
+            fields.pop("all_active", None)
             mask.setflags(write=False)
         fields.update(rotation=data[0:9].reshape(3, 3), force=wrench[:3], torque=wrench[3:],
                       arms=data[15:15 + 3 * n].reshape(n, 3),

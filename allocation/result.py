@@ -38,13 +38,17 @@ class AllocationStatus(StrEnum):
     @property
     def found(self) -> bool:
         """Whether the exact program was solved (``optimal`` or ``inaccurate``)."""
-        return self in (AllocationStatus.OPTIMAL, AllocationStatus.INACCURATE)
+        return self is _OPTIMAL or self is _INACCURATE  # module names: no enum look-ups
 
     @property
     def usable(self) -> bool:
         """Whether the forces are this sample's own answer (``found`` or ``degraded``), so a
         loop should fly them rather than an older answer."""
-        return self.found or self is AllocationStatus.DEGRADED
+        return self is _OPTIMAL or self is _INACCURATE or self is _DEGRADED
+
+
+_OPTIMAL, _INACCURATE, _DEGRADED = (AllocationStatus.OPTIMAL, AllocationStatus.INACCURATE,
+                                    AllocationStatus.DEGRADED)
 
 
 @dataclass(frozen=True, eq=False)

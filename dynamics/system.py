@@ -152,6 +152,8 @@ class CoupledSystem:
         self._held_damp = np.zeros(n)
         self._ones = np.ones(n)
         self._zero_forces = _frozen(np.zeros((n, 3)))
+        self._readable: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
+        """The last writable rope-force buffer ``advance`` took, and its read-only view."""
 
     # -- sizes ----------------------------------------------------------------------------
     @property
@@ -205,9 +207,13 @@ class CoupledSystem:
         ones = self._ones
         if rope_forces is None:
             rope_forces = self._zero_forces
+        elif rope_forces is self._readable[0]:  # a loop's one buffer: its read-only view
+            rope_forces = self._readable[1]
         elif rope_forces.flags.writeable:  # the kernel takes them read-only (one compilation)
-            rope_forces = rope_forces.view()
-            rope_forces.setflags(write=False)
+            view = rope_forces.view()
+            view.setflags(write=False)
+            self._readable = (rope_forces, view)
+            rope_forces = view
         intact = ones if rope_intact is None else rope_intact.astype(float)
         motor = ones if motor_ok is None else motor_ok.astype(float)
         kernel.hold(rotor_speeds_sq, rope_forces, intact, motor, self._elastic,
@@ -237,11 +243,13 @@ class CoupledSystem:
 
     def _rk4(self, t: float, x: np.ndarray, dt: float, substeps: int) -> np.ndarray:
         out = np.empty_like(x)
-        code = kernel.rk4(t, x, dt, substeps, self._wind_kind, self._gust,
-                          self._wind_table(t, dt, substeps), self._elastic, self._thrust,
-                          self._torque, self._base, self._held_forces, self._held_stiff,
-                          self._held_damp, self._rest, self.tie_points, self._inv_mass,
-                          self._inertia, self._inv_inertia, self._wind_mask, out)
+        table = self._no_table if self._wind_kind != kernel.TABLE else \
+            self._wind_table(t, dt, substeps)
+        code = kernel.rk4(t, x, dt, substeps, self._wind_kind, self._gust, table, self._elastic,
+                          self._thrust, self._torque, self._base, self._held_forces,
+                          self._held_stiff, self._held_damp, self._rest, self.tie_points,
+                          self._inv_mass, self._inertia, self._inv_inertia, self._wind_mask,
+                          out)
         return self._checked(code, out, t, dt)
 
     def tie_points_world(self, x: np.ndarray | SystemState) -> tuple[np.ndarray, np.ndarray]:
