@@ -227,6 +227,7 @@ class ClosedLoop:
         self._ref, self._aim, self._cmd = np.zeros((6, 3)), np.zeros((6, 3)), np.zeros((10, 3))
         self._rot, self._forces = self._cmd[7:], np.zeros((n, 3))
         self._refs, self._points = np.zeros((3, n, 3)), np.zeros((n, 3))
+        self._n = n  # ``Scenario.n`` (a property that reads the tie points) once per run
         self._yaw = np.full(n, float(s.quad_control.yaw))
         self._rest_lengths = np.full(n, float(self.rest_length))
         self._hang = s.failure_response.uses("hang") and bool(s.failures)
@@ -320,7 +321,7 @@ class ClosedLoop:
         if self._tied is not None and active is not None and not active.all():
             # a failed carrier still tied to the load (its motors stopped, its elastic rope
             # intact) pulls on it: the survivors allocate the rest of the wrench
-            pull = self.plant.forces(t, x, np.zeros((self.scenario.n, 3)))
+            pull = self.plant.forces(t, x, np.zeros((self._n, 3)))
             pull = pull * (~active & self._tied)[:, None]
             force = force - pull.sum(axis=0)
             torque = torque - cross_rows(self.tie_points @ rot.T, pull).sum(axis=0)
@@ -357,8 +358,8 @@ class ClosedLoop:
         ``(3, n, 3)``, fed forward the measured or the allocated rope forces; their squared
         rotor speeds ``(n, 4)``."""
         feedforward = applied if self._measured else forces
-        return self.quad_controller.step(x[12:].reshape(self.scenario.n, 12), refs,
-                                         feedforward, self._yaw)
+        return self.quad_controller.step(x[12:].reshape(self._n, 12), refs, feedforward,
+                                         self._yaw)
 
 
 def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
