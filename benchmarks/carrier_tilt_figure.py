@@ -21,11 +21,8 @@ Each RUN_FOLDER is a saved run (its time series, Parquet or CSV, and ``scenario.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
-import tomllib
-from pathlib import Path
 
 import matplotlib
 
@@ -33,9 +30,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-
-from studies.loop.run_files import read_table  # noqa: E402
-from studies.scenario import Scenario  # noqa: E402
+from saved_runs import figure_arguments, label_of, read_run  # noqa: E402
 
 
 def needed_tilt(ts: pd.DataFrame, i: int, weight: float) -> np.ndarray:
@@ -50,22 +45,17 @@ def actual_tilt(ts: pd.DataFrame, i: int) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("runs", nargs="+", type=Path)
-    parser.add_argument("--out", type=Path, default=Path("carrier_tilt.png"))
-    parser.add_argument("--labels", nargs="*", default=None)
-    args = parser.parse_args(argv)
+    args = figure_arguments(__doc__.splitlines()[0], "carrier_tilt.png", argv)
     fig, axes = plt.subplots(len(args.runs), 1, figsize=(9, 3.2 * len(args.runs)),
                              squeeze=False, sharex=True)
     for k, folder in enumerate(args.runs):
-        ts = read_table(folder, "timeseries")
-        scenario = Scenario.from_dict(tomllib.loads((folder / "scenario.toml").read_text()), "")
+        ts, scenario = read_run(folder)
         q, limit = scenario.quad, scenario.quad_control.max_tilt
         failed = {e.agent for e in scenario.failures}
         t_f = min(e.time for e in scenario.failures)
         post = ts.t.to_numpy() >= t_f
         ax = axes[k, 0]
-        label = args.labels[k] if args.labels and k < len(args.labels) else folder.name
+        label = label_of(args, k)
         for i in range(1, scenario.n + 1):
             if i - 1 in failed:
                 continue

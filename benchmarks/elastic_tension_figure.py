@@ -24,10 +24,7 @@ failure when the run has one, else over the whole run.
 
 from __future__ import annotations
 
-import argparse
 import sys
-import tomllib
-from pathlib import Path
 
 import matplotlib
 
@@ -35,8 +32,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from saved_runs import figure_arguments, label_of, read_run  # noqa: E402
 
-from studies.loop.run_files import read_table  # noqa: E402
 from studies.scenario import Scenario  # noqa: E402
 
 SLACK = 0.05
@@ -74,18 +71,13 @@ def rope_rows(ts: pd.DataFrame, scenario: Scenario, label: str) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("runs", nargs="+", type=Path)
-    parser.add_argument("--out", type=Path, default=Path("elastic_tension.png"))
-    parser.add_argument("--labels", nargs="*", default=None)
-    args = parser.parse_args(argv)
+    args = figure_arguments(__doc__.splitlines()[0], "elastic_tension.png", argv)
     fig, axes = plt.subplots(len(args.runs), 1, figsize=(9, 3.4 * len(args.runs)),
                              squeeze=False, sharex=False)
     rows: list[dict] = []
     for k, folder in enumerate(args.runs):
-        ts = read_table(folder, "timeseries")
-        scenario = Scenario.from_dict(tomllib.loads((folder / "scenario.toml").read_text()), "")
-        label = args.labels[k] if args.labels and k < len(args.labels) else folder.name
+        ts, scenario = read_run(folder)
+        label = label_of(args, k)
         rows += rope_rows(ts, scenario, label)
         failed = {e.agent for e in scenario.failures}
         ax = axes[k, 0]
