@@ -227,9 +227,9 @@ def _control(quads, refs, force, yaw, params, gains, inertia, mix_t, filter_valu
     _pd_errors(refs[0], xi, refs[1], xi_dot, refs[2], gains[0], gains[1], False, e_xi, q[0],
                vectors[V_A])
     engaged = params[RATE_LIMITED] > 0.0
-    if engaged:  # the anti-windup of a saturated loop (control.envelope)
-        _limit_position_error(vectors[V_A], e_xi, gains[0], params[MAX_ERROR],
-                              np.empty(n, dtype=np.bool_))
+    if engaged:  # the anti-windup of a saturated loop (control.envelope); ``clamped`` is
+        # its scratch (the envelope below writes every entry)
+        _limit_position_error(vectors[V_A], e_xi, gains[0], params[MAX_ERROR], clamped)
     v_xi = vectors[V]
     _channel_output(params[XI_ON] > 0.0, q[0], xi_scale, xi_V, xi_W, params[XI_ALPHA],
                     xi_q_bar, xi_z, xi_s_bar, vectors[V_A], v_xi)
