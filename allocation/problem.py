@@ -215,9 +215,11 @@ class AllocationProblem:
             mask = _mask(active, n)
             if np.array_equal(mask, self.mask):
                 mask = self.mask
-        data = np.empty(15 + 8 * n)  # R, wrench, arms, axes, norms, slack (one allocation)
+        # R, f, tau, arms, axes as rows; wrench, norms, slack flat (two allocations: every
+        # field below is a plain slice or row of them, no reshape)
+        rows, flat = np.empty((5 + 2 * n, 3)), np.empty(6 + 2 * n)
         code, bad = _geometry(self.tie_points, rot, force, torque, self.sphere_height,
-                              self.sphere_radius, data)
+                              self.sphere_radius, rows, flat)
         if code == _NOT_FINITE:
             name = ("rotation" if not np.isfinite(rot).all() else
                     "force" if not np.isfinite(force).all() else "torque")
@@ -226,9 +228,9 @@ class AllocationProblem:
         if code == _NOT_ROTATION:
             raise AllocationError("rotation", rotation, "is not a proper rotation matrix "
                                   "(R^T R = I, det R = +1)")
-        data.setflags(write=False)  # and so every view below
-        wrench = data[9:15]
-        norms = data[15 + 6 * n:15 + 7 * n]
+        rows.setflags(write=False)  # and so every view below
+        flat.setflags(write=False)
+        norms = flat[6:6 + n]
         new = object.__new__(AllocationProblem)
         fields = new.__dict__
         fields.update(self.__dict__)
@@ -237,11 +239,10 @@ class AllocationProblem:
             fields.pop("bounded", None)
             fields.pop("all_active", None)
             mask.setflags(write=False)
-        fields.update(rotation=data[0:9].reshape(3, 3), force=wrench[:3], torque=wrench[3:],
-                      arms=data[15:15 + 3 * n].reshape(n, 3),
-                      axes=data[15 + 3 * n:15 + 6 * n].reshape(n, 3), axis_norms=norms,
-                      cone_slack=data[15 + 7 * n:], wrench=wrench, mask=mask,
-                      active=None if active is None else mask, defect=None)
+        fields.update(rotation=rows[:3], force=rows[3], torque=rows[4], arms=rows[5:5 + n],
+                      axes=rows[5 + n:], axis_norms=norms, cone_slack=flat[6 + n:],
+                      wrench=flat[:6], mask=mask, active=None if active is None else mask,
+                      defect=None)
         if code == _ILL_POSED:
             fields["defect"] = (
                 f"tie_points[{bad}] lies inside the constraint sphere (|R p - r_o e3| = "

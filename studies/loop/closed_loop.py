@@ -224,9 +224,13 @@ class ClosedLoop:
         """The buffers each sample's stages write (one set per run) and the ``Sample`` that
         shows them."""
         s, n, ctrl = self.scenario, self.scenario.n, self.quad_controller
-        self._ref, self._aim, self._cmd = np.zeros((6, 3)), np.zeros((6, 3)), np.zeros((10, 3))
-        self._rot, self._forces = self._cmd[7:], np.zeros((n, 3))
-        self._refs, self._points = np.zeros((3, n, 3)), np.zeros((n, 3))
+        # the load's reference and wrench rows in one buffer, the agents' references, points
+        # and flown forces in another: the record reads each sample in one compiled call
+        self._load_rows, self._agent_rows = np.zeros((16, 3)), np.zeros((5, n, 3))
+        self._ref, self._cmd, self._aim = self._load_rows[:6], self._load_rows[6:], np.zeros((6, 3))
+        self._rot = self._cmd[7:]
+        self._refs, self._points = self._agent_rows[:3], self._agent_rows[3]
+        self._forces = self._agent_rows[4]
         self._n = n  # ``Scenario.n`` (a property that reads the tie points) once per run
         self._yaw = np.full(n, float(s.quad_control.yaw))
         self._rest_lengths = np.full(n, float(self.rest_length))
@@ -236,7 +240,8 @@ class ClosedLoop:
         self._limit = s.simulation.divergence_limit
         self._sample = Sample(0, 0.0, x, self._ref, self._cmd, None, self._forces, self._refs,
                               self._points, self._forces, ctrl.rotor_speeds_sq, ctrl.saturated,
-                              ctrl.envelope_clamped, None, ctrl.output_weights)
+                              ctrl.envelope_clamped, None, ctrl.output_weights,
+                              load_rows=self._load_rows, agent_rows=self._agent_rows)
 
     # -- one sample of Figure 2 -----------------------------------------------------------
     def sample(self, k: int, x: np.ndarray, timer: StageTimer) -> tuple[Sample, np.ndarray]:
@@ -383,7 +388,7 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
     start = time.perf_counter()
     for k in range(steps):
         try:
-            timer.start()
+            timer.start(k)
             sample, x = loop.sample(k, x, timer)
             log.record(sample)
             timer.lap(k, RECORD)
@@ -400,7 +405,7 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
                            scenario.rope_force_bound())
     summary = summarize(log, log.count * sim.dt, wall, loop.plant.ideal, scenario.n)
     res = SimulationResult(scenario.to_dict(), loop.solver.label, log.frame(), summary,
-                           log.w_first, wall, error)
+                           log.w_first.copy(), wall, error)
     if error is not None:
         raise DivergenceError(f"{scenario.name} with {loop.solver.label} diverged at {error}",
                               res)

@@ -26,26 +26,18 @@ class SimulationLog:
     def __init__(self, steps: int, n: int, hidden: int):
         self.steps, self.n, self.count = steps, n, 0
         z = np.zeros
-        self.t = z(steps)
-        self.load = z((steps, 12))
-        self.load_ref = z((steps, 6))
-        self.wrench = z((steps, 6))
-        self.quads = z((steps, n, 12))
-        self.quad_ref = z((steps, n, 3))
-        self.rope_point = z((steps, n, 3))
-        self.allocated = z((steps, n, 3))
-        self.applied = z((steps, n, 3))
+        self.rows = z((steps, row_width(n, hidden)))
+        """The float records, one row per sample (``_record`` writes a row in one call); the
+        named arrays below are views of its columns (``row_fields``)."""
+        for name, (start, stop, shape) in row_fields(n, hidden).items():
+            view = self.rows[:, start:stop].reshape((steps, *shape))
+            setattr(self, name, view[:, 0] if shape == (1,) else view)
         self.active = np.ones((steps, n), dtype=bool)
-        self.rotor = z((steps, n, 4))
         self.saturated = np.zeros((steps, n), dtype=np.int8)
         self.envelope = np.zeros((steps, n), dtype=bool)
         self.transition = np.zeros(steps, dtype=bool)
-        self.w_norm = z((steps, n, 2))
-        self.w_first = z((steps, 2, hidden + 1, 3))
-        """Output-layer weights W_xi, W_eta of quad-rotor 1 (Fig. 5, 6 of the paper)."""
         self.status = np.empty(steps, dtype=object)
         self.iterations = np.zeros(steps, dtype=np.int32)
-        self.objective = z(steps)
         self.equality = z(steps)
         self.sphere = z(steps)
         self.alloc_time = z(steps)
@@ -59,19 +51,20 @@ class SimulationLog:
         ``sample.k`` and count it."""
         k = sample.k
         w_xi, w_eta = sample.weights
-        _record(k, sample.x, sample.reference, sample.wrench, sample.references, sample.points,
-                sample.forces, sample.applied, sample.rotor_speeds_sq, sample.saturated,
-                sample.envelope_clamped, w_xi, w_eta, self.load, self.load_ref, self.wrench,
-                self.quads, self.quad_ref, self.rope_point, self.allocated, self.applied,
-                self.rotor, self.saturated, self.envelope, self.w_norm, self.w_first)
-        self.t[k] = sample.t
+        result = sample.allocation
+        load_rows, agent_rows = sample.load_rows, sample.agent_rows
+        if load_rows is None or agent_rows is None:  # a sample whose buffers are not shared
+            load_rows = np.concatenate([sample.reference, sample.wrench])
+            agent_rows = np.concatenate([sample.references, sample.points[None],
+                                         sample.forces[None]])
+        _record(k, sample.t, result.objective, sample.x, load_rows, agent_rows,
+                sample.applied, sample.rotor_speeds_sq, sample.saturated,
+                sample.envelope_clamped, w_xi, w_eta, self.rows, self.saturated, self.envelope)
         if sample.active is not None:
             self.active[k] = sample.active
         self.transition[k] = sample.transition
-        result = sample.allocation
         self.status[k] = result.status
         self.iterations[k] = result.iterations
-        self.objective[k] = result.objective
         self.count = k + 1
 
     def set_times(self, timer: Any) -> None:
@@ -156,47 +149,72 @@ class SimulationLog:
         return pd.DataFrame(cols)
 
 
+def row_fields(n: int, hidden: int) -> dict[str, tuple[int, int, tuple[int, ...]]]:
+    """The columns of ``SimulationLog.rows`` for ``n`` agents and ``hidden`` units: each named
+    array's ``(start, stop, shape of one sample)``, in the order ``_record`` writes them."""
+    shapes = {"t": (1,), "objective": (1,), "load": (12,), "load_ref": (6,), "wrench": (6,),
+              "quads": (n, 12), "quad_ref": (n, 3), "rope_point": (n, 3),
+              "allocated": (n, 3), "applied": (n, 3), "rotor": (n, 4), "w_norm": (n, 2),
+              "w_first": (2, hidden + 1, 3)}
+    fields, start = {}, 0
+    for name, shape in shapes.items():
+        stop = start + math.prod(shape)
+        fields[name] = (start, stop, shape)
+        start = stop
+    return fields
+
+
+def row_width(n: int, hidden: int) -> int:
+    """Numbers per row of ``SimulationLog.rows``."""
+    return 26 + 30 * n + 6 * (hidden + 1)
+
+
 @njit(cache=True)
-def _record(k, x, reference, wrench, references, points, forces, applied, speeds_sq, saturated,
-            clamped, w_xi, w_eta, log_load, log_ref, log_wrench, log_quads, log_quad_ref,
-            log_points, log_allocated, log_applied, log_rotor, log_saturated, log_envelope,
-            log_w_norm, log_w_first):
-    """Row ``k`` of the log's arrays from one sample's buffers: the state ``x``
-    ``(12 (n + 1),)``, the load ``reference`` rows ``(6, 3)``, the ``wrench`` rows ``(10, 3)``,
-    the filtered ``references`` ``(3, n, 3)``, the (16) ``points``, the flown ``forces`` and
-    the ``applied`` ones ``(n, 3)``, the rotor commands ``speeds_sq`` (rad^2/s^2) and
-    ``saturated`` ``(n, 4)``, the envelope's ``clamped`` ``(n,)`` and the output weights
-    ``w_xi``, ``w_eta`` ``(n, n2 + 1, 3)`` (their norms and agent 1's)."""
-    n = points.shape[0]
+def _record(k, t, objective, x, load_rows, agent_rows, applied, speeds_sq, saturated, clamped,
+            w_xi, w_eta, rows, log_saturated, log_envelope):
+    """Row ``k`` of the log from one sample's buffers, in the columns of ``row_fields``: the
+    time ``t``, the allocation's ``objective``, the state ``x`` ``(12 (n + 1),)``, the load
+    reference and wrench rows ``load_rows`` ``(16, 3)`` (``Sample.load_rows``), the filtered
+    references, (16) points and flown forces ``agent_rows`` ``(5, n, 3)``
+    (``Sample.agent_rows``), the ``applied`` forces ``(n, 3)``, the rotor commands
+    ``speeds_sq`` (rad^2/s^2) and ``saturated`` ``(n, 4)``, the envelope's ``clamped``
+    ``(n,)`` and the output weights ``w_xi``, ``w_eta`` ``(n, n2 + 1, 3)`` (their norms and
+    agent 1's); the saturation counts and the envelope flags into their own arrays."""
+    n, width = applied.shape[0], w_xi.shape[1]
+    row = rows[k]
+    row[0], row[1] = t, objective
     for j in range(12):
-        log_load[k, j] = x[j]
+        row[2 + j] = x[j]
     for j in range(3):
-        log_ref[k, j] = reference[0, j]
-        log_ref[k, 3 + j] = reference[3, j]
-        log_wrench[k, j] = wrench[0, j]
-        log_wrench[k, 3 + j] = wrench[1, j]
+        row[14 + j] = load_rows[0, j]  # position reference
+        row[17 + j] = load_rows[3, j]  # attitude reference
+        row[20 + j] = load_rows[6, j]  # f
+        row[23 + j] = load_rows[7, j]  # tau_w
+    quads, refs, points = 26, 26 + 12 * n, 26 + 15 * n
+    forces, pulls, rotor, norms = 26 + 18 * n, 26 + 21 * n, 26 + 24 * n, 26 + 28 * n
     for i in range(n):
         for j in range(12):
-            log_quads[k, i, j] = x[12 * (i + 1) + j]
+            row[quads + 12 * i + j] = x[12 * (i + 1) + j]
         for j in range(3):
-            log_quad_ref[k, i, j] = references[0, i, j]
-            log_points[k, i, j] = points[i, j]
-            log_allocated[k, i, j] = forces[i, j]
-            log_applied[k, i, j] = applied[i, j]
+            row[refs + 3 * i + j] = agent_rows[0, i, j]
+            row[points + 3 * i + j] = agent_rows[3, i, j]
+            row[forces + 3 * i + j] = agent_rows[4, i, j]
+            row[pulls + 3 * i + j] = applied[i, j]
         count = 0
         for j in range(4):
-            log_rotor[k, i, j] = math.sqrt(speeds_sq[i, j])
+            row[rotor + 4 * i + j] = math.sqrt(speeds_sq[i, j])
             count += saturated[i, j]
         log_saturated[k, i] = count
         log_envelope[k, i] = clamped[i]
         a = b = 0.0
-        for h in range(w_xi.shape[1]):
+        for h in range(width):
             for j in range(3):
                 a += w_xi[i, h, j] * w_xi[i, h, j]
                 b += w_eta[i, h, j] * w_eta[i, h, j]
-        log_w_norm[k, i, 0] = math.sqrt(a)
-        log_w_norm[k, i, 1] = math.sqrt(b)
-    for h in range(w_xi.shape[1]):
+        row[norms + 2 * i] = math.sqrt(a)
+        row[norms + 2 * i + 1] = math.sqrt(b)
+    first = 26 + 30 * n
+    for h in range(width):
         for j in range(3):
-            log_w_first[k, 0, h, j] = w_xi[0, h, j]
-            log_w_first[k, 1, h, j] = w_eta[0, h, j]
+            row[first + 3 * h + j] = w_xi[0, h, j]
+            row[first + 3 * (width + h) + j] = w_eta[0, h, j]

@@ -47,6 +47,12 @@ class Sample:
         The adaptive elements' output weights W_xi, W_eta after this sample's learning step.
     transition : bool
         Whether the command generator flew a failure transition this sample.
+    load_rows : (16, 3) or None
+        ``reference`` and ``wrench`` as the rows of one buffer (the loop's, of which those
+        two are views), for a record in one compiled call; ``None``: not shared.
+    agent_rows : (5, n, 3) or None
+        ``references`` (3 rows), ``points`` and ``forces`` as the rows of one buffer (the
+        loop's), or ``None``.
     """
 
     k: int
@@ -65,6 +71,8 @@ class Sample:
     active: np.ndarray | None
     weights: tuple[np.ndarray, np.ndarray]
     transition: bool = False
+    load_rows: np.ndarray | None = None
+    agent_rows: np.ndarray | None = None
 
 
 __all__ = ["Sample"]

@@ -14,27 +14,29 @@ _WIDTH = len(STAGES)
 
 class StageTimer:
     """Seconds spent in each of ``STAGES`` at each of ``steps`` samples, ``times`` ``(steps,
-    len(STAGES))``. ``start()`` before a sample, ``lap(k, j)`` at the end of stage ``j``:
-    each lap is the time since the previous one (kept in a flat list while the loop runs: a
-    list item store costs less than a 2-D array's)."""
+    len(STAGES))``. ``start(k)`` before sample ``k``, ``lap(k, j)`` at the end of stage ``j``:
+    each lap is the time since the previous one (the loop stores only the clock readings, in
+    a flat list: a list item store costs less than a 2-D array's; ``times`` subtracts them).
+    """
 
     def __init__(self, steps: int):
         self._steps = steps
-        self._laps = [0.0] * (steps * _WIDTH)
-        self._last = 0.0
+        self._stamps = [0.0] * (steps * _WIDTH)
+        self._starts = [0.0] * steps
 
-    def start(self) -> None:
-        self._last = perf_counter()
+    def start(self, k: int) -> None:
+        self._starts[k] = perf_counter()
 
     def lap(self, k: int, stage: int) -> None:
-        now = perf_counter()
-        self._laps[k * _WIDTH + stage] = now - self._last
-        self._last = now
+        self._stamps[k * _WIDTH + stage] = perf_counter()
 
     @property
     def times(self) -> np.ndarray:
-        """The laps ``(steps, len(STAGES))`` (s), a new array."""
-        return np.array(self._laps).reshape(self._steps, _WIDTH)
+        """The laps ``(steps, len(STAGES))`` (s), a new array; zero for a stage not reached
+        (the sample where a run stopped, the samples after it)."""
+        stamps = np.array(self._stamps).reshape(self._steps, _WIDTH)
+        before = np.column_stack([self._starts, stamps[:, :-1]])
+        return np.where(stamps > 0.0, stamps - before, 0.0)
 
     def total(self, *stages: str) -> np.ndarray:
         """Per-sample sum ``(steps,)`` of the named stages."""
