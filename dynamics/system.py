@@ -114,25 +114,24 @@ class CoupledSystem:
             inv_inertia = np.einsum("ki,ij->kij", 1.0 / diagonal, np.eye(3))  # exact 1 / J
         else:
             inv_inertia = np.linalg.inv(inertia)
-        self._inertia = _frozen(inertia)
-        self._inv_inertia = _frozen(inv_inertia)
-        self._inv_mass = _frozen(1.0 / masses)  # (n + 1,)
+        self._inertias = _frozen(np.stack([inertia, inv_inertia]))  # (2, n + 1, 3, 3)
+        inv_mass = 1.0 / masses  # (n + 1,)
         # rotors, (21): (u, tau) = unmix[i] @ w^2, built through the public thrust_and_torque
         unmix = []
         for quad in quad_list:
             thrust, torque = quad.thrust_and_torque(np.eye(4))
             unmix.append(np.vstack([thrust[None, :], torque.T]))
         self._unmix = _frozen(np.stack(unmix))  # (n, 4, 4)
-        self._max_speed_sq = _frozen(np.array([q.max_rotor_speed**2 for q in quad_list]))
-        zeros = _frozen(np.zeros(n))  # every kernel argument keeps one type (one compilation)
-        self._rest, self._stiff, self._damp = zeros, zeros, zeros
+        rope_params = np.zeros((4, n))  # the kernel's rows: zeros for ideal ropes
+        rope_params[kernel.MAX_SPEED_SQ] = [q.max_rotor_speed**2 for q in quad_list]
         if self._elastic:
             assert isinstance(rope, ElasticRope)
-            self._rest = _frozen(np.broadcast_to(rope.rest_length, (n,)))
-            self._stiff = _frozen(np.broadcast_to(rope.stiffness, (n,)))
-            self._damp = _frozen(np.broadcast_to(rope.damping, (n,)))
+            rope_params[kernel.REST] = rope.rest_length
+            rope_params[kernel.STIFFNESS] = rope.stiffness
+            rope_params[kernel.DAMPING] = rope.damping
+        self._rope_params = _frozen(rope_params)
         mask = np.array([self.wind_on_load] + [self.wind_on_quads] * n, dtype=float)
-        self._wind_mask = _frozen(mask)  # (n + 1,)
+        self._body_params = _frozen(np.stack([inv_mass, mask]))  # (2, n + 1)
         self._has_wind = not isinstance(wind, NoWind) and bool(mask.any())
         self._wind_kind = kernel.NO_WIND
         self._gust = np.zeros((3, 3))  # rows: amplitude, centre, 1 / width
@@ -143,13 +142,10 @@ class CoupledSystem:
             else:
                 self._wind_kind = kernel.TABLE
         self._no_table = np.zeros((1, 3, 3))
-        # the held input of the current step (written by kernel.hold)
-        self._thrust = np.zeros(n + 1)
-        self._torque = np.zeros((3, n + 1))
-        self._base = np.zeros((3, n + 1))
+        # the held input of the current step (written by kernel.hold), RK4's work space
+        self._held = np.zeros((9, n + 1))
         self._held_forces = np.zeros((n, 3))
-        self._held_stiff = np.zeros(n)
-        self._held_damp = np.zeros(n)
+        self._scratch = np.zeros((7, 12 * (n + 1)))
         self._ones = np.ones(n)
         self._zero_forces = _frozen(np.zeros((n, 3)))
         self._readable: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
@@ -175,10 +171,9 @@ class CoupledSystem:
         wind = self.wind.force(t) if self._has_wind else np.zeros(3)
         out = np.empty_like(x)
         if kernel.derivative(x, float(wind[0]), float(wind[1]), float(wind[2]), self._elastic,
-                             self._thrust, self._torque, self._base, self._held_forces,
-                             self._held_stiff, self._held_damp, self._rest, self.tie_points,
-                             self._inv_mass, self._inertia, self._inv_inertia,
-                             self._wind_mask, out) != kernel.OK:
+                             self._held, self._held_forces, self._rope_params, self.tie_points,
+                             self._body_params, self._inertias, np.empty(3 * self._n),
+                             out) != kernel.OK:
             self._raise_gimbal(x)
         return out
 
@@ -217,9 +212,7 @@ class CoupledSystem:
         intact = ones if rope_intact is None else rope_intact.astype(float)
         motor = ones if motor_ok is None else motor_ok.astype(float)
         kernel.hold(rotor_speeds_sq, rope_forces, intact, motor, self._elastic,
-                    self._max_speed_sq, self._unmix, self._weight, self._stiff, self._damp,
-                    self._thrust, self._torque, self._base, self._held_forces,
-                    self._held_stiff, self._held_damp)
+                    self._rope_params, self._unmix, self._weight, self._held, self._held_forces)
         return self._rk4(t, x, dt, substeps)
 
     def _wind_table(self, t: float, dt: float, substeps: int) -> np.ndarray:
@@ -246,10 +239,8 @@ class CoupledSystem:
         table = self._no_table if self._wind_kind != kernel.TABLE else \
             self._wind_table(t, dt, substeps)
         code = kernel.rk4(t, x, dt, substeps, self._wind_kind, self._gust, table, self._elastic,
-                          self._thrust, self._torque, self._base, self._held_forces,
-                          self._held_stiff, self._held_damp, self._rest, self.tie_points,
-                          self._inv_mass, self._inertia, self._inv_inertia, self._wind_mask,
-                          out)
+                          self._held, self._held_forces, self._rope_params, self.tie_points,
+                          self._body_params, self._inertias, self._scratch, out)
         return self._checked(code, out, t, dt)
 
     def tie_points_world(self, x: np.ndarray | SystemState) -> tuple[np.ndarray, np.ndarray]:
@@ -320,9 +311,7 @@ class CoupledSystem:
         kernel.hold(u.rotor_speeds_sq,
                     self._zero_forces if u.rope_forces is None else u.rope_forces,
                     u.rope_intact.astype(float), u.motor_ok.astype(float), self._elastic,
-                    self._max_speed_sq, self._unmix, self._weight, self._stiff, self._damp,
-                    self._thrust, self._torque, self._base, self._held_forces,
-                    self._held_stiff, self._held_damp)
+                    self._rope_params, self._unmix, self._weight, self._held, self._held_forces)
 
     def _raise_gimbal(self, x: np.ndarray) -> None:
         eta = x.reshape(self._n + 1, 4, 3)[:, 1]

@@ -11,13 +11,25 @@ each body's ``[xi, eta, xi_dot, eta_dot]`` (12 values) in turn. Per body:
 
 the rope forces being the load's ``sum_i F_i`` with body torque ``sum_i p_i x (R^T F_i)``
 (10) and each quad-rotor's ``-F_i``; the rotors give ``(u, tau_b) = unmix @ w^2`` (21).
+
+The kernels take their parameters and buffers in a few arrays of rows (a compiled call costs
+per array it is handed), indexed by the row constants below:
+
+- ``body_params`` ``(2, n + 1)``: ``INV_MASS``, ``WIND_MASK`` (1 where the wind acts);
+- ``rope_params`` ``(4, n)``: ``REST`` length, ``STIFFNESS``, ``DAMPING`` (elastic ropes;
+  zeros for ideal ones), ``MAX_SPEED_SQ`` of the rotors;
+- ``inertias`` ``(2, n + 1, 3, 3)``: ``J`` and ``J^-1`` of each body;
+- ``held`` ``(9, n + 1)`` (written by ``hold``): ``THRUST``, ``TORQUE`` (3 rows), ``BASE``
+  forces (3 rows: gravity, plus ideal ropes'), the elastic ropes' ``STIFF`` and ``DAMP``
+  (columns ``0..n-1``, zero where cut);
+- ``scratch`` ``(7, 12 (n + 1))``: RK4's stage derivatives, stage and current states, and the
+  elastic ropes' forces (``3 n`` values, rope by rope).
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from .ropes import TINY_LENGTH
@@ -29,27 +41,35 @@ GIMBAL_BOUND = 1.0 / GIMBAL_TOLERANCE**2
 OK, GIMBAL, NOT_FINITE = 0, 1, 2
 """Return codes of ``rk4``."""
 
+INV_MASS, WIND_MASK = 0, 1
+"""Rows of ``body_params``."""
+REST, STIFFNESS, DAMPING, MAX_SPEED_SQ = 0, 1, 2, 3
+"""Rows of ``rope_params``."""
+THRUST, TORQUE, BASE, STIFF, DAMP = 0, 1, 4, 7, 8
+"""First rows of each part of ``held``."""
+
 NO_WIND, GUST, TABLE = 0, 1, 2
 """How ``rk4`` gets the wind: none, a Gaussian gust (49) from its parameters, or a table of
 the force at each stage time."""
 
 
 @njit(cache=True)
-def hold(rotor_speeds_sq, rope_forces, intact, motor, elastic, max_speed_sq, unmix, weight,
-         stiffness, damping, thrust, torque, base, held_forces, stiff, damp):
-    """Digest one sample's input (zero-order hold) into ``thrust`` ``(n + 1,)``, rotor
-    ``torque`` ``(3, n + 1)``, ``base`` forces ``(3, n + 1)`` (gravity, plus ideal ropes'),
-    ``held_forces`` ``(n, 3)`` (the ideal ropes' forces on the load, cut ropes zeroed), and the
-    elastic ropes' ``stiff``, ``damp`` ``(n,)`` (zero where cut). Rotor speeds squared are
-    clipped into ``[0, w_max^2]``; a quad-rotor without motors gives no thrust or torque (21)."""
+def hold(rotor_speeds_sq, rope_forces, intact, motor, elastic, rope_params, unmix, weight,
+         held, held_forces):
+    """Digest one sample's input (zero-order hold) into the rows of ``held`` (module
+    docstring): the thrust, rotor torque and base forces of every body, the elastic ropes'
+    stiffness and damping (zero where cut), and ``held_forces`` ``(n, 3)`` (the ideal ropes'
+    forces on the load, cut ropes zeroed). ``weight`` ``(3, n + 1)`` is gravity on every body.
+    Rotor speeds squared are clipped into ``[0, w_max^2]``; a quad-rotor without motors gives
+    no thrust or torque (21)."""
     n = rotor_speeds_sq.shape[0]
     for r in range(3):
         for b in range(n + 1):
-            base[r, b] = weight[r, b]
-            torque[r, b] = 0.0
-    thrust[0] = 0.0
+            held[BASE + r, b] = weight[r, b]
+            held[TORQUE + r, b] = 0.0
+    held[THRUST, 0] = 0.0
     for i in range(n):
-        top = max_speed_sq[i]
+        top = rope_params[MAX_SPEED_SQ, i]
         w0 = min(max(rotor_speeds_sq[i, 0], 0.0), top)
         w1 = min(max(rotor_speeds_sq[i, 1], 0.0), top)
         w2 = min(max(rotor_speeds_sq[i, 2], 0.0), top)
@@ -59,27 +79,28 @@ def hold(rotor_speeds_sq, rope_forces, intact, motor, elastic, max_speed_sq, unm
             value = (unmix[i, r, 0] * w0 + unmix[i, r, 1] * w1 + unmix[i, r, 2] * w2
                      + unmix[i, r, 3] * w3) * on
             if r == 0:
-                thrust[i + 1] = value
+                held[THRUST, i + 1] = value
             else:
-                torque[r - 1, i + 1] = value
+                held[TORQUE + r - 1, i + 1] = value
         if elastic:
-            stiff[i] = stiffness[i] * intact[i]
-            damp[i] = damping[i] * intact[i]
+            held[STIFF, i] = rope_params[STIFFNESS, i] * intact[i]
+            held[DAMP, i] = rope_params[DAMPING, i] * intact[i]
         else:
             for r in range(3):
                 f = rope_forces[i, r] * intact[i]
                 held_forces[i, r] = f
-                base[r, 0] += f
-                base[r, i + 1] -= f
+                held[BASE + r, 0] += f
+                held[BASE + r, i + 1] -= f
 
 
 @njit(cache=True)
-def derivative(x, wind_x, wind_y, wind_z, elastic, thrust, torque, base, held_forces, stiff,
-               damp, rest, tie, inv_mass, inertia, inv_inertia, wind_mask, out):
+def derivative(x, wind_x, wind_y, wind_z, elastic, held, held_forces, rope_params, tie,
+               body_params, inertias, rope, out):
     """``dx/dt`` into ``out`` ``(12 (n + 1),)`` at state ``x`` with the held input (``hold``)
-    and the wind force ``(wind_x, wind_y, wind_z)`` on each body it acts on. Returns ``GIMBAL``
-    when a body's pitch is within ``GIMBAL_TOLERANCE`` of +-pi/2 (nothing written), else ``OK``."""
-    nb = inv_mass.shape[0]
+    and the wind force ``(wind_x, wind_y, wind_z)`` on each body it acts on; ``rope``
+    ``(>= 3 n,)`` is scratch for the elastic ropes' forces. Returns ``GIMBAL`` when a body's
+    pitch is within ``GIMBAL_TOLERANCE`` of +-pi/2 (nothing written), else ``OK``."""
+    nb = body_params.shape[1]
     n = nb - 1
     bound = 0.0
     for b in range(nb):
@@ -98,7 +119,6 @@ def derivative(x, wind_x, wind_y, wind_z, elastic, thrust, torque, base, held_fo
     r02, r12, r22 = lcp * lst * lcf + lsp * lsf, lsp * lst * lcf - lcp * lsf, lct * lcf
     # forces and load torque of the ropes (10): ideal ones are in base already
     lfx, lfy, lfz = 0.0, 0.0, 0.0  # rope forces on the load (elastic)
-    rope = np.empty((n, 3))
     tx, ty, tz = 0.0, 0.0, 0.0  # body torque sum_i p_i x (R^T F_i)
     for i in range(n):
         px, py, pz = tie[i, 0], tie[i, 1], tie[i, 2]
@@ -120,12 +140,13 @@ def derivative(x, wind_x, wind_y, wind_z, elastic, thrust, torque, base, held_fo
             vz = x[q + 8] - (x[8] + (wx * ay - wy * ax))
             length = math.sqrt(max(dx * dx + dy * dy + dz * dz, TINY_LENGTH * TINY_LENGTH))
             inv_length = 1.0 / length
-            stretch = length - rest[i]
-            tension = stiff[i] * stretch + damp[i] * ((dx * vx + dy * vy + dz * vz) * inv_length)
+            stretch = length - rope_params[REST, i]
+            tension = (held[STIFF, i] * stretch
+                       + held[DAMP, i] * ((dx * vx + dy * vy + dz * vz) * inv_length))
             tension = max(tension, 0.0) if stretch > 0.0 else 0.0
             scale = tension * inv_length
             fx, fy, fz = dx * scale, dy * scale, dz * scale
-            rope[i, 0], rope[i, 1], rope[i, 2] = fx, fy, fz
+            rope[3 * i], rope[3 * i + 1], rope[3 * i + 2] = fx, fy, fz
             lfx += fx
             lfy += fy
             lfz += fz
@@ -143,7 +164,7 @@ def derivative(x, wind_x, wind_y, wind_z, elastic, thrust, torque, base, held_fo
         fd, td, pd = x[s + 9], x[s + 10], x[s + 11]
         cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
         cp, sp = math.cos(psi), math.sin(psi)
-        fx, fy, fz = base[0, b], base[1, b], base[2, b]
+        fx, fy, fz = held[BASE, b], held[BASE + 1, b], held[BASE + 2, b]
         if b == 0:
             fx += lfx
             fy += lfy
@@ -151,16 +172,16 @@ def derivative(x, wind_x, wind_y, wind_z, elastic, thrust, torque, base, held_fo
             bx, by, bz = tx, ty, tz
         else:
             if elastic:  # the quad-rotor feels the opposite of its rope's pull
-                fx -= rope[b - 1, 0]
-                fy -= rope[b - 1, 1]
-                fz -= rope[b - 1, 2]
-            bx, by, bz = torque[0, b], torque[1, b], torque[2, b]
-        m = wind_mask[b]
+                fx -= rope[3 * b - 3]
+                fy -= rope[3 * b - 2]
+                fz -= rope[3 * b - 1]
+            bx, by, bz = held[TORQUE, b], held[TORQUE + 1, b], held[TORQUE + 2, b]
+        m = body_params[WIND_MASK, b]
         fx += wind_x * m
         fy += wind_y * m
         fz += wind_z * m
         # thrust u R e3 (19) with NOTES 4
-        u = thrust[b]
+        u = held[THRUST, b]
         stcf = st * cf
         ctcf = ct * cf
         fx += u * (cp * stcf + sp * sf)
@@ -168,7 +189,7 @@ def derivative(x, wind_x, wind_y, wind_z, elastic, thrust, torque, base, held_fo
         fz += u * ctcf
         out[s], out[s + 1], out[s + 2] = x[s + 6], x[s + 7], x[s + 8]
         out[s + 3], out[s + 4], out[s + 5] = fd, td, pd
-        im = inv_mass[b]
+        im = body_params[INV_MASS, b]
         out[s + 6], out[s + 7], out[s + 8] = fx * im, fy * im, fz * im
         # omega_b = W eta_dot (NOTES 1)
         stpd = st * pd
@@ -177,15 +198,16 @@ def derivative(x, wind_x, wind_y, wind_z, elastic, thrust, torque, base, held_fo
         w1 = cf * td + ctsf * pd
         w2 = ctcf * pd - sf * td
         # omega_dot = J^-1 (tau - omega x J omega)   (Newton-Euler form of (5), NOTES 2)
-        j0 = inertia[b, 0, 0] * w0 + inertia[b, 0, 1] * w1 + inertia[b, 0, 2] * w2
-        j1 = inertia[b, 1, 0] * w0 + inertia[b, 1, 1] * w1 + inertia[b, 1, 2] * w2
-        j2 = inertia[b, 2, 0] * w0 + inertia[b, 2, 1] * w1 + inertia[b, 2, 2] * w2
+        inertia, inv_inertia = inertias[0, b], inertias[1, b]
+        j0 = inertia[0, 0] * w0 + inertia[0, 1] * w1 + inertia[0, 2] * w2
+        j1 = inertia[1, 0] * w0 + inertia[1, 1] * w1 + inertia[1, 2] * w2
+        j2 = inertia[2, 0] * w0 + inertia[2, 1] * w1 + inertia[2, 2] * w2
         c0 = bx - (w1 * j2 - w2 * j1)
         c1 = by - (w2 * j0 - w0 * j2)
         c2 = bz - (w0 * j1 - w1 * j0)
-        a0 = inv_inertia[b, 0, 0] * c0 + inv_inertia[b, 0, 1] * c1 + inv_inertia[b, 0, 2] * c2
-        a1 = inv_inertia[b, 1, 0] * c0 + inv_inertia[b, 1, 1] * c1 + inv_inertia[b, 1, 2] * c2
-        a2 = inv_inertia[b, 2, 0] * c0 + inv_inertia[b, 2, 1] * c1 + inv_inertia[b, 2, 2] * c2
+        a0 = inv_inertia[0, 0] * c0 + inv_inertia[0, 1] * c1 + inv_inertia[0, 2] * c2
+        a1 = inv_inertia[1, 0] * c0 + inv_inertia[1, 1] * c1 + inv_inertia[1, 2] * c2
+        a2 = inv_inertia[2, 0] * c0 + inv_inertia[2, 1] * c1 + inv_inertia[2, 2] * c2
         # b = omega_dot - W_dot eta_dot
         fp = fd * pd
         g = td * (fd + stpd)
@@ -215,24 +237,23 @@ def _wind(kind, t, k, stage, gust, table):
 
 
 @njit(cache=True)
-def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, thrust, torque, base,
-        held_forces, stiff, damp, rest, tie, inv_mass, inertia, inv_inertia, wind_mask, out):
+def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, held, held_forces, rope_params, tie,
+        body_params, inertias, scratch, out):
     """``substeps`` classic RK4 steps of ``dt / substeps`` from ``x`` into ``out``, the input
-    held (``hold``), the wind at each stage's time. Returns ``OK``; ``GIMBAL`` (``out`` holds
-    the stage state that reached it); or ``NOT_FINITE`` (``out`` holds the final state)."""
+    held (``hold``), the wind at each stage's time, in the rows of ``scratch`` (module
+    docstring). Returns ``OK``; ``GIMBAL`` (``out`` holds the stage state that reached it);
+    or ``NOT_FINITE`` (``out`` holds the final state)."""
     size = x.shape[0]
     h = dt / substeps
-    k1 = np.empty(size)
-    k2 = np.empty(size)
-    k3 = np.empty(size)
-    k4 = np.empty(size)
-    stage = np.empty(size)
-    cur = x.copy()
+    k1, k2, k3, k4 = scratch[0], scratch[1], scratch[2], scratch[3]
+    stage, cur, rope = scratch[4], scratch[5], scratch[6]
+    for j in range(size):
+        cur[j] = x[j]
     for k in range(substeps):
         tk = t + k * h
         wx, wy, wz = _wind(wind_kind, tk, k, 0, gust, table)
-        if derivative(cur, wx, wy, wz, elastic, thrust, torque, base, held_forces, stiff, damp,
-                      rest, tie, inv_mass, inertia, inv_inertia, wind_mask, k1) != OK:
+        if derivative(cur, wx, wy, wz, elastic, held, held_forces, rope_params, tie,
+                      body_params, inertias, rope, k1) != OK:
             for j in range(size):  # a loop: a slice assignment compiles numba's shape-error
                 # formatting (seconds of first-run compilation)
                 out[j] = cur[j]
@@ -240,23 +261,23 @@ def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, thrust, torque, bas
         for j in range(size):
             stage[j] = cur[j] + (0.5 * h) * k1[j]
         wx, wy, wz = _wind(wind_kind, tk + 0.5 * h, k, 1, gust, table)
-        if derivative(stage, wx, wy, wz, elastic, thrust, torque, base, held_forces, stiff,
-                      damp, rest, tie, inv_mass, inertia, inv_inertia, wind_mask, k2) != OK:
+        if derivative(stage, wx, wy, wz, elastic, held, held_forces, rope_params, tie,
+                      body_params, inertias, rope, k2) != OK:
             for j in range(size):
                 out[j] = stage[j]
             return GIMBAL
         for j in range(size):
             stage[j] = cur[j] + (0.5 * h) * k2[j]
-        if derivative(stage, wx, wy, wz, elastic, thrust, torque, base, held_forces, stiff,
-                      damp, rest, tie, inv_mass, inertia, inv_inertia, wind_mask, k3) != OK:
+        if derivative(stage, wx, wy, wz, elastic, held, held_forces, rope_params, tie,
+                      body_params, inertias, rope, k3) != OK:
             for j in range(size):
                 out[j] = stage[j]
             return GIMBAL
         for j in range(size):
             stage[j] = cur[j] + h * k3[j]
         wx, wy, wz = _wind(wind_kind, tk + h, k, 2, gust, table)
-        if derivative(stage, wx, wy, wz, elastic, thrust, torque, base, held_forces, stiff,
-                      damp, rest, tie, inv_mass, inertia, inv_inertia, wind_mask, k4) != OK:
+        if derivative(stage, wx, wy, wz, elastic, held, held_forces, rope_params, tie,
+                      body_params, inertias, rope, k4) != OK:
             for j in range(size):
                 out[j] = stage[j]
             return GIMBAL
@@ -268,4 +289,3 @@ def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, thrust, torque, bas
         if not math.isfinite(cur[j]):
             return NOT_FINITE
     return OK
-
