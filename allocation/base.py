@@ -106,9 +106,10 @@ class Allocator(ABC):
             forces = self.fallback(problem)
             objective = problem.objective(forces)
         forces.setflags(write=False)
-        return allocation(forces, status, objective, outcome.cost,
-                          time.perf_counter() - start, int(outcome.iterations), message,
-                          self.label, problem)
+        result = allocation(forces, status, objective, outcome.cost, math.nan,
+                            int(outcome.iterations), message, self.label, problem)
+        result.__dict__["solve_time"] = time.perf_counter() - start  # the answer built too
+        return result
 
     def reset(self) -> None:
         """Forget the warm start and any solver workspace that depends on the problem size."""

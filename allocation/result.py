@@ -69,7 +69,7 @@ class Allocation:
     cost: float
     """The allocator's own objective value (e.g. ``sum |F_i|^2`` for ``qp``); NaN if none."""
     solve_time: float
-    """Wall seconds of the whole ``solve`` call, data building included."""
+    """Wall seconds of the whole ``solve`` call, data building and this answer included."""
     iterations: int
     message: str
     allocator: str

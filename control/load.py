@@ -134,7 +134,7 @@ class LoadController:
             force -= finite_array("load_controller.external_force", external_force, (3,))
         return LoadCommand(force, tau_w, tau_eta, v_xi, v_eta, e_xi, e_eta)
 
-    def fill(self, load: np.ndarray, reference: np.ndarray, out: np.ndarray) -> None:
+    def fill(self, load: np.ndarray, reference: np.ndarray, out: np.ndarray) -> float:
         """``wrench`` for a closed loop, one compiled call on arrays it does not check.
 
         Parameters
@@ -149,15 +149,22 @@ class LoadController:
             ``e_eta`` (as ``LoadCommand``'s fields), then the load's rotation ``R(eta)``
             (3 rows, ``dynamics.rotations.rotation``).
 
+        Returns
+        -------
+        float
+            The position error ``|e_xi|`` (m; NaN for a non-finite state).
+
         Raises
         ------
         GimbalLockError
-            At |cos theta| < GIMBAL_TOLERANCE.
+            At |cos theta| < GIMBAL_TOLERANCE (``e_xi`` and ``e_eta`` are written still).
         """
-        if not _wrench(load, reference, self._gains, self._mass, self._gravity,
-                       self._inertia, out):
+        error = _wrench(load, reference, self._gains, self._mass, self._gravity,
+                        self._inertia, out)
+        if error < 0.0:
             raise GimbalLockError("load_controller.attitude", load[3:6].copy(),
                                   "pitch at +-pi/2: the Euler-angle model is singular there")
+        return error
 
 
 @njit(cache=True)
@@ -166,8 +173,8 @@ def _wrench(load, ref, gains, mass, gravity, inertia, out):
     reference rows ``ref`` ``(6, 3)`` (``LoadReference``'s fields) and the ``gains`` ``(4, 3)``
     (k_p^xi, k_d^xi, k_p^eta, k_d^eta) into the rows of ``out`` ``(10, 3)``: ``f``,
     ``tau_w``, ``tau_eta``, ``v_xi``, ``v_eta``, ``e_xi``, ``e_eta``, then the load's rotation
-    ``R`` (3 rows). Returns False at |cos theta| < GIMBAL_TOLERANCE (``e_xi`` and ``e_eta``
-    written, the rest not).
+    ``R`` (3 rows). Returns ``|e_xi|`` (m), or -1 at |cos theta| < GIMBAL_TOLERANCE
+    (``e_xi`` and ``e_eta`` written, the rest not).
 
     Computed without inverting a rate map: with ``omega = W eta_dot`` (body rate),
     ``tau_b = J (W v_eta + W_dot eta_dot) + omega x (J omega)``, ``tau_eta = W^T tau_b`` and
@@ -188,6 +195,7 @@ def _wrench(load, ref, gains, mass, gravity, inertia, out):
         out[6, c] = e
         out[4, c] = ref_rate_dot[c] + kd_a[c] * (ref_rate[c] - eta_dot[c]) + kp_a[c] * e
     out[0, 2] += mass * gravity
+    error = math.sqrt(out[5, 0] * out[5, 0] + out[5, 1] * out[5, 1] + out[5, 2] * out[5, 2])
     phi, theta, psi = eta[0], eta[1], eta[2]
     fd, td, pd = eta_dot[0], eta_dot[1], eta_dot[2]
     v0, v1, v2 = out[4, 0], out[4, 1], out[4, 2]
@@ -195,7 +203,7 @@ def _wrench(load, ref, gains, mass, gravity, inertia, out):
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
     if abs(ct) < GIMBAL_TOLERANCE:
-        return False
+        return -1.0
     # omega_b = W eta_dot; alpha_b = W v + W_dot eta_dot (NOTES 1, W = R^T Q)
     w0, w1, w2 = fd - st * pd, cf * td + ct * sf * pd, -sf * td + ct * cf * pd
     a0 = v0 - st * v2 - ct * td * pd
@@ -222,7 +230,7 @@ def _wrench(load, ref, gains, mass, gravity, inertia, out):
     out[7, 0], out[7, 1], out[7, 2] = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
     out[8, 0], out[8, 1], out[8, 2] = sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf
     out[9, 0], out[9, 1], out[9, 2] = -st, ct * sf, ct * cf
-    return True
+    return error
 
 
 def _states(*arrays: object) -> tuple[np.ndarray, ...]:

@@ -228,7 +228,7 @@ class ClosedLoop:
         # and flown forces in another: the record reads each sample in one compiled call
         self._load_rows, self._agent_rows = np.zeros((16, 3)), np.zeros((5, n, 3))
         self._ref, self._cmd, self._aim = self._load_rows[:6], self._load_rows[6:], np.zeros((6, 3))
-        self._rot = self._cmd[7:]
+        self._rot, self._wrench_rows = self._cmd[7:], (self._cmd[0], self._cmd[1])
         self._refs, self._points = self._agent_rows[:3], self._agent_rows[3]
         self._forces = self._agent_rows[4]
         self._n = n  # ``Scenario.n`` (a property that reads the tie points) once per run
@@ -252,7 +252,8 @@ class ClosedLoop:
         timer.lap(k, WRENCH)
         result, forces, rot, active = self.allocate(t, x, cmd)
         timer.lap(k, ALLOCATE)
-        self._respond(active, forces)
+        if active is not None:
+            self._respond(active, forces)
         refs, _ = self.command(x, rot, cmd, forces)
         timer.lap(k, COMMAND)
         applied = self.plant.forces(t, x, forces)
@@ -266,11 +267,9 @@ class ClosedLoop:
         sample.transition = self.generator.transition_active
         return sample, x_next
 
-    def _respond(self, active: np.ndarray | None, forces: np.ndarray) -> None:
+    def _respond(self, active: np.ndarray, forces: np.ndarray) -> None:
         """The failure response at a detection (the allocation's agents changed): the
         survivors' transitions and the command-rate limit of the envelope."""
-        if active is None:
-            return
         changed = self._counted is not None and bool((active != self._counted).any())
         self._counted = active.copy()
         if not changed:
@@ -302,14 +301,20 @@ class ClosedLoop:
                 aim[:3] = ref[:3]
                 aim[3:] = hanging_attitude(load[3:6], load[9:12], ref[3], ref[4], ref[5])
         try:
-            self.load_controller.fill(load, aim, cmd)
-        finally:  # e_xi = xi_r - xi, written even at gimbal lock: a diverged run says so
-            e = cmd[5]
+            err = self.load_controller.fill(load, aim, cmd)
+        except ModelError:  # e_xi = xi_r - xi, written even at gimbal lock: a diverged run
+            e = cmd[5]  # says so
             err = math.sqrt(e.dot(e))
             if err > self._limit:
-                raise ModelError("load position error", err,
-                                 f"exceeds simulation.divergence_limit = {self._limit}")
+                raise self._diverged(err)  # noqa: B904 (the gimbal lock is its context)
+            raise
+        if err > self._limit:
+            raise self._diverged(err)
         return cmd
+
+    def _diverged(self, err: float) -> ModelError:
+        return ModelError("load position error", err,
+                          f"exceeds simulation.divergence_limit = {self._limit}")
 
     def allocate(self, t: float, x: np.ndarray, cmd: np.ndarray
                  ) -> tuple[Allocation, np.ndarray, np.ndarray, np.ndarray | None]:
@@ -322,7 +327,8 @@ class ClosedLoop:
         base = self._problem
         if self._carried is not None and active is not None and not active.all():
             base = self._carried  # a failure was detected: the survivors' carrier cones
-        force, torque = cmd[0], cmd[1]
+        # the rows f, tau_w (of the loop's own buffer: views made once per run)
+        force, torque = self._wrench_rows if cmd is self._cmd else (cmd[0], cmd[1])
         if self._tied is not None and active is not None and not active.all():
             # a failed carrier still tied to the load (its motors stopped, its elastic rope
             # intact) pulls on it: the survivors allocate the rest of the wrench
