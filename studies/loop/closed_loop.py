@@ -229,6 +229,8 @@ class ClosedLoop:
         self._load_rows, self._agent_rows = np.zeros((16, 3)), np.zeros((5, n, 3))
         self._ref, self._cmd, self._aim = self._load_rows[:6], self._load_rows[6:], np.zeros((6, 3))
         self._rot, self._wrench_rows = self._cmd[7:], (self._cmd[0], self._cmd[1])
+        self._pseudo_rows = (self._cmd[3], self._cmd[4])  # v_xi, v_eta
+        self._failing = bool(self.failures.events)  # ``active`` is None at every sample else
         self._refs, self._points = self._agent_rows[:3], self._agent_rows[3]
         self._forces = self._agent_rows[4]
         self._n = n  # ``Scenario.n`` (a property that reads the tie points) once per run
@@ -323,7 +325,7 @@ class ClosedLoop:
         own fallback when it found none; after the force lag). Returns ``(allocation,
         forces, R (3, 3), active (n,) or None)``."""
         rot = self._rot  # R(eta), written by the load controller (``wrench``)
-        active = self.failures.active(t)
+        active = self.failures.active(t) if self._failing else None
         base = self._problem
         if self._carried is not None and active is not None and not active.all():
             base = self._carried  # a failure was detected: the survivors' carrier cones
@@ -359,7 +361,8 @@ class ClosedLoop:
                 np.einsum("ij,ij->i", forces, forces))
         if self._parked is not None:  # failed agents clear the survivors' space
             lengths = lengths + self._parked
-        self.generator.step(x[:12], rot, cmd[3], cmd[4], forces, lengths, self._refs,
+        v_position, v_attitude = self._pseudo_rows if cmd is self._cmd else (cmd[3], cmd[4])
+        self.generator.step(x[:12], rot, v_position, v_attitude, forces, lengths, self._refs,
                             self._points)
         return self._refs, self._points
 

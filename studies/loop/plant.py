@@ -63,9 +63,10 @@ class LoopPlant:
         self.substeps = substeps
         self.ideal = isinstance(system.rope, IdealRope)
         self._idle = np.zeros((system.n, 4))
+        self._intact = not failures.events  # no masks to apply, ever
 
     def _masks(self, t: float) -> tuple[np.ndarray | None, np.ndarray | None]:
-        if not self.failures.events:
+        if self._intact:
             return None, None
         intact, motor, _ = self.failures.masks(t)
         return intact, motor
@@ -74,6 +75,8 @@ class LoopPlant:
         """Force each rope applies to the load ``(n, 3)`` at ``t``, ``x``: ideal ropes transmit
         the allocated forces (nothing from a quad-rotor without motors, nothing through a
         cut rope), elastic ones their tension."""
+        if self.ideal and self._intact:
+            return allocated
         intact, motor = self._masks(t)
         if self.ideal:
             if motor is None:
@@ -84,6 +87,10 @@ class LoopPlant:
     def step(self, t: float, x: np.ndarray, dt: float, rotor_speeds_sq: np.ndarray,
              allocated: np.ndarray) -> np.ndarray:
         """The state ``(12 (n + 1),)`` at ``t + dt`` (RK4, ``CoupledSystem.advance``)."""
+        if self._intact:
+            return self.system.advance(t, x, dt, rotor_speeds_sq,
+                                       allocated if self.ideal else None, None, None,
+                                       self.substeps)
         intact, motor = self._masks(t)
         transmitted = None
         if self.ideal:  # ideal ropes transmit the allocated forces, none without motors
