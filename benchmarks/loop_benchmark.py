@@ -11,7 +11,9 @@ per sample of each stage of the loop, and the numba compile time.
    ``studies.loop.timer.STAGES`` (wrench, allocate, command, quads, plant, record), the
    allocator's own ``solve`` time inside the allocate stage (``solve_us``), what the
    allocate stage costs beyond it (``alloc_over_us``: the problem update, the fallback and
-   the force lag), and the part of the sample that is not ``solve`` (``not_solver_us``).
+   the force lag), and the part of the sample that is not ``solve`` (``not_solver_us``);
+   these are means over the samples. ``alloc_over_med_us`` and ``not_solver_med_us`` are the
+   same per-sample differences' medians, which a shared machine's interruptions move less.
 3. The summary metrics of the paper maneuver for each allocator and both rope models.
 
     python benchmarks/loop_benchmark.py [--allocators ...] [--repeat 1] [--skip-compile]
@@ -27,13 +29,15 @@ import tempfile
 import time
 import warnings
 
+import numpy as np
 import pandas as pd
 
+import studies.loop.closed_loop as closed_loop
 from allocation import make_allocator
 from studies.errors import DivergenceError
 from studies.loop.closed_loop import simulate
 from studies.loop.comparison import DEFAULT_ALLOCATORS
-from studies.loop.timer import STAGES
+from studies.loop.timer import STAGES, StageTimer
 from studies.scenario import Scenario
 
 METRICS = ["load_pos_rms", "load_pos_max", "load_att_max", "quad_track_rms", "rope_force_min",
@@ -42,36 +46,55 @@ METRICS = ["load_pos_rms", "load_pos_max", "load_att_max", "quad_track_rms", "ro
 
 
 class _TimedSolver:
-    """Wraps an allocator's ``solve`` to add up its own ``solve_time``."""
+    """Wraps an allocator's ``solve`` to keep its own ``solve_time`` of every call."""
 
     def __init__(self, spec: str):
         self.solver = make_allocator(spec)
-        self.total = 0.0
+        self.times: list[float] = []
         original = self.solver.solve
 
         def solve(problem):
             result = original(problem)
-            self.total += result.solve_time
+            self.times.append(result.solve_time)
             return result
 
         self.solver.solve = solve  # type: ignore[method-assign]
 
 
+class _KeptTimer(StageTimer):
+    """``simulate``'s stage timer, kept for its per-sample laps (``last``)."""
+
+    last: StageTimer | None = None
+
+    def __init__(self, steps: int):
+        super().__init__(steps)
+        _KeptTimer.last = self
+
+
 def timing_row(spec: str, scenario: Scenario, repeat: int) -> dict:
-    best, best_solve = None, 0.0
-    for _ in range(repeat):
-        timed = _TimedSolver(spec)
-        result = simulate(scenario, timed.solver)
-        if best is None or result.wall_time < best.wall_time:
-            best, best_solve = result, timed.total
+    best, best_solve, best_laps = None, np.zeros(0), np.zeros((0, len(STAGES)))
+    closed_loop.StageTimer = _KeptTimer  # type: ignore[misc]
+    try:
+        for _ in range(repeat):
+            timed = _TimedSolver(spec)
+            result = simulate(scenario, timed.solver)
+            if best is None or result.wall_time < best.wall_time:
+                # the first call is the start's (before the timed samples)
+                best, best_solve = result, np.array(timed.times[1:])
+                best_laps = _KeptTimer.last.times
+    finally:
+        closed_loop.StageTimer = StageTimer  # type: ignore[misc]
     s = best.summary
     per = 1e6 / s["samples"]
     row = {"allocator": best.allocator, "realtime_factor": s["realtime_factor"],
            "total_us": s["wall_time"] * per}
     row.update({f"{name}_us": s[f"time_{name}"] * per for name in STAGES})
-    row["solve_us"] = best_solve * per
+    row["solve_us"] = best_solve.sum() * per
     row["alloc_over_us"] = row["allocate_us"] - row["solve_us"]
     row["not_solver_us"] = row["total_us"] - row["solve_us"]
+    allocate = best_laps[:, STAGES.index("allocate")]
+    row["alloc_over_med_us"] = 1e6 * float(np.median(allocate - best_solve))
+    row["not_solver_med_us"] = 1e6 * float(np.median(best_laps.sum(axis=1) - best_solve))
     return row
 
 
