@@ -1,8 +1,10 @@
 """Atomic file writing and checked file reading.
 
-Every file a study writes goes to a temporary sibling first and is renamed into place, so a
-crash or kill -9 never leaves a half-written file behind; it gets the mode a plain ``open``
-would give it (``0o666`` less the umask), so results can be shared with a group.
+Every file a study writes goes to a temporary sibling first, is fsynced and is renamed into
+place, so a crash or kill -9 never leaves a half-written file behind; it gets the mode a plain
+``open`` would give it (``0o666`` less the umask), so results can be shared with a group.
+``write_files`` writes several files that way at once (a run's tables, summary and scenario),
+their fsyncs waiting together rather than one after the other.
 ``read_text_file`` reads an input file (scenario, spec, grid) and turns every way that can
 fail, unreadable or not UTF-8, into one ``ScenarioError`` naming the file.
 """
@@ -14,7 +16,8 @@ import io
 import json
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +73,79 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise
+
+
+def write_files(files: Mapping[str | os.PathLike[str], bytes]) -> list[Path]:
+    """Write every ``{path: data}`` of ``files`` atomically, as ``write_bytes`` does, with the
+    fsyncs of their temporary files issued together (one thread each: the filesystem then
+    commits them in one journal flush instead of one flush per file, several times faster
+    on a busy disk). The files are renamed into place in the order given, only after every
+    one of them is on disk, so the last one (a completion marker) appears only when all the
+    others are there and durable; then their folder is fsynced, so that the renames are
+    durable too when this returns. When writing any of them fails, none is renamed, the
+    temporary files are removed and the error is raised. Returns the final paths, in order.
+
+    Parameters
+    ----------
+    files : mapping of path to bytes
+        The files to write and their contents.
+
+    Returns
+    -------
+    list of Path
+        The paths written, in the order of ``files``.
+
+    Raises
+    ------
+    OSError
+        when a file cannot be written, fsynced or renamed.
+    """
+    targets = [Path(path) for path in files]
+    temps: list[Path] = []
+    try:
+        for target, data in zip(targets, files.values(), strict=True):
+            target.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
+                                       dir=target.parent)
+            temps.append(Path(tmp))
+            with open(fd, "wb") as handle:
+                handle.write(data)
+        if len(temps) > 1:
+            with ThreadPoolExecutor(max_workers=len(temps)) as pool:
+                list(pool.map(_fsync_path, temps))
+        else:
+            for tmp in temps:
+                _fsync_path(tmp)
+        mode = 0o666 & ~_umask()
+        for tmp, target in zip(temps, targets, strict=True):
+            os.chmod(tmp, mode)
+            os.replace(tmp, target)
+    except BaseException:
+        for tmp in temps:
+            tmp.unlink(missing_ok=True)
+        raise
+    for folder in dict.fromkeys(target.parent for target in targets):
+        _fsync_folder(folder)
+    return targets
+
+
+def _fsync_path(path: Path) -> None:
+    with open(path, "rb") as handle:
+        os.fsync(handle.fileno())
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make the renames into ``folder`` durable (where folders can be opened: POSIX)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass  # a filesystem that cannot fsync a folder: the renames are as durable as it makes them
+    finally:
+        os.close(fd)
 
 
 def write_text(path: str | os.PathLike[str], text: str) -> Path:

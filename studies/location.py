@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ScenarioError
-from .files import write_bytes
+from .files import write_bytes, write_files
 
 
 class Location:
@@ -134,6 +134,23 @@ class Location:
         else:
             self.fs.pipe_file(self.path, bytes(data))
         return self
+
+    def write_many(self, files: Mapping[str, bytes]) -> list[Location]:
+        """Write the files ``{name: data}`` into this folder, each whole, the LAST one only
+        once every other one is complete (a completion marker goes last). On a local disk
+        all are written atomically and together (``studies.files.write_files``: fsynced at
+        once, then renamed into place in order); on an object store one PUT each, all but
+        the last issued together (``fsspec``'s ``pipe``), then the last. Returns their
+        locations, in order."""
+        where = [self / name for name in files]
+        data = [bytes(value) for value in files.values()]
+        if self.is_local:
+            write_files({w.path: d for w, d in zip(where, data, strict=True)})
+        elif where:
+            if len(where) > 1:
+                self.fs.pipe({w.path: d for w, d in zip(where[:-1], data[:-1], strict=True)})
+            self.fs.pipe_file(where[-1].path, data[-1])
+        return where
 
     def write_text(self, text: str) -> Location:
         return self.write_bytes(text.encode("utf-8"))

@@ -117,3 +117,71 @@ def test_run_and_compare_write_csv_with_the_option(tmp_path):
     copy = tmp_path / "copy"
     shutil.copytree(tmp_path / "run", copy)
     assert main(["figures", str(copy)]) == 0
+
+
+def test_the_parquet_table_is_the_one_pyarrow_builds_from_pandas():
+    import pyarrow as pa
+
+    from studies.loop.run_files import arrow_table
+
+    frame = pd.DataFrame({"t": [0.0, 0.02, 0.04], "x": [1.0, np.nan, -2.5],
+                          "sat": np.array([0, 1, 3], dtype=np.int8),
+                          "iters": np.array([5, 6, 7], dtype=np.int32),
+                          "env": [True, False, True], "status": ["optimal", "ok", "x"],
+                          "y": [np.inf, 0.0, 1e-300]})
+    built = arrow_table(frame)
+    reference = pa.Table.from_pandas(frame, preserve_index=False).replace_schema_metadata(None)
+    assert built.schema.equals(reference.schema)
+    assert built.equals(reference)
+    assert built.column("x").null_count == 1  # NaN as null, as from_pandas writes it
+
+
+def test_a_run_written_with_the_earlier_parquet_settings_still_loads(result, tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    folder = tmp_path / "zstd"
+    result.save(folder)
+    for stem in ("timeseries", "adaptive_weights"):  # zstd, every column's statistics
+        frame = pd.read_parquet(folder / f"{stem}.parquet")
+        table = pa.Table.from_pandas(frame, preserve_index=False)
+        pq.write_table(table, folder / f"{stem}.parquet", compression="zstd",
+                       compression_level=1, use_byte_stream_split=[
+                           f.name for f in table.schema if pa.types.is_floating(f.type)])
+    back = SimulationResult.load(folder)
+    pdt.assert_frame_equal(back.timeseries, result.timeseries, check_exact=True)
+    np.testing.assert_array_equal(back.weights, result.weights)
+
+
+def test_write_files_writes_every_file_or_none(tmp_path):
+    from studies.files import write_files
+
+    written = write_files({tmp_path / "a" / "x.bin": b"x", tmp_path / "a" / "y.bin": b"yy"})
+    assert [p.read_bytes() for p in written] == [b"x", b"yy"]
+    (tmp_path / "blocker").write_text("a file, not a folder")
+    with pytest.raises(OSError):
+        write_files({tmp_path / "b" / "first.bin": b"1",
+                     tmp_path / "blocker" / "second.bin": b"2"})
+    assert not (tmp_path / "b" / "first.bin").exists()
+    assert [p.name for p in (tmp_path / "b").iterdir()] == []  # no temporary file left
+
+
+def test_a_batch_run_that_cannot_be_saved_leaves_no_completion_marker(tmp_path, monkeypatch):
+    from studies.batch.spec import SweepSpec
+    from studies.batch.worker import MARKER, execute_run, read_marker
+
+    spec = SweepSpec(base=Scenario.paper(), allocators=("pinv",), seeds=(0,), name="m",
+                     overrides={"simulation.duration": 0.1})
+    task = spec.runs()[0]
+
+    def broken(self, timeseries="parquet"):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(SimulationResult, "files", broken)
+    with pytest.raises(OSError, match="disk full"):
+        execute_run(task, tmp_path)
+    assert not (tmp_path / task.run_id / MARKER).exists()
+    monkeypatch.undo()
+    row = execute_run(task, tmp_path)
+    assert read_marker(tmp_path / task.run_id) == row and row["status"] == "ok"
+    assert (tmp_path / task.run_id / "timeseries.parquet").is_file()

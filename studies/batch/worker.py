@@ -2,11 +2,16 @@
 
 ``execute_run(task, runs_dir)`` simulates ``task`` and writes ``runs_dir/<run_id>/`` itself,
 so a parent that dies loses nothing finished: the ``SimulationResult`` files (see
-``SimulationResult.save``: Parquet tables, or CSV with ``timeseries="csv"``; for a
+``SimulationResult.files``: Parquet tables, or CSV with ``timeseries="csv"``; for a
 divergence, the partial result), ``traceback.txt`` when the run raised, and LAST the
-completion marker ``done.json`` holding the run's summary row. ``runs_dir`` is a local
-folder or any fsspec location (``studies.location.Location``): a Dask worker writes its run
-straight into the study's object store, and the marker's PUT is the run's completion.
+completion marker ``done.json`` holding the run's summary row. On a local disk they are
+written in one ``Location.write_many``: every file to a temporary sibling, all fsynced at
+once (one wait for the disk per run, not one per file), then renamed into place with the
+marker last, so a marker is only ever seen beside complete, durable files (a crash,
+``kill -9`` or power loss before its rename leaves the run unmarked: it is computed again).
+``runs_dir`` is a local folder or any fsspec location (``studies.location.Location``): a
+Dask worker writes its run straight into the study's object store, the run's files first
+and the marker's PUT after them, which is the run's completion.
 It returns that row as read back from the marker (so a row is the same whether it was just
 computed or read on resume). Row: ``RunTask.row()``, ``status`` (``"ok"``, ``"diverged"``,
 ``"error"``), ``error`` (the message, ``""`` when ok), then every summary metric
@@ -46,6 +51,7 @@ def execute_run(task: RunTask, runs_dir: str | os.PathLike[str] | Location,
     folder = Location.of(runs_dir) / task.run_id
     clear_run(folder)
     result = None
+    files: dict[str, bytes] = {}
     try:
         scenario = Scenario.from_dict(task.scenario, "")
         result = simulate(scenario, task.allocator)
@@ -54,15 +60,16 @@ def execute_run(task: RunTask, runs_dir: str | os.PathLike[str] | Location,
         result, status, message = exc.partial, "diverged", str(exc)
     except Exception as exc:  # noqa: BLE001 - a run that raises is recorded, not fatal
         status, message = "error", f"{type(exc).__name__}: {exc}"
-        (folder / TRACEBACK).write_text(traceback.format_exc())
+        files[TRACEBACK] = traceback.format_exc().encode("utf-8")
     if result is not None:
-        result.save(folder, timeseries)
+        files.update(result.files(timeseries))
     else:
-        (folder / "scenario.toml").write_text(tomli_w.dumps(task.scenario))
+        files["scenario.toml"] = tomli_w.dumps(task.scenario).encode("utf-8")
     summary = result.summary if result is not None else {}
     row = {**task.row(), "status": status, "error": message,
            **{name: summary.get(name, math.nan) for name in metric_names()}}
-    (folder / MARKER).write_text(json_text(row))
+    files[MARKER] = json_text(row).encode("utf-8")
+    folder.write_many(files)  # the marker last: renamed (or PUT) once the rest is there
     return read_marker(folder) or row
 
 

@@ -38,10 +38,11 @@ from .run_files import (
     TIMESERIES,
     WEIGHTS,
     check_format,
+    frame_bytes,
     read_frame,
     read_table,
+    remove_other_formats,
     table_file,
-    write_frame,
 )
 from .timer import STAGES
 
@@ -69,11 +70,31 @@ class SimulationResult:
 
     def save(self, folder: str | os.PathLike[str] | Location,
              timeseries: str = "parquet") -> Location:
-        """Write the run into ``folder`` (a path or any fsspec URL), file by file, each in
-        one piece (atomically on a local disk): ``timeseries`` and ``adaptive_weights`` as
-        Parquet (``timeseries="parquet"``, the default) or CSV (``"csv"``; same columns),
-        ``summary.json`` and ``scenario.toml``. Returns the folder's location.
-        ``SimulationResult.load(folder)`` reads either back (figures need no re-simulation).
+        """Write the run into ``folder`` (a path or any fsspec URL), each file in one piece:
+        ``timeseries`` and ``adaptive_weights`` as Parquet (``timeseries="parquet"``, the
+        default) or CSV (``"csv"``; same columns), ``summary.json`` and ``scenario.toml``
+        (``files``). On a local disk the four are written atomically and together
+        (``Location.write_many``: fsynced at once, then renamed into place); on an object
+        store one PUT each. Returns the folder's location. ``SimulationResult.load(folder)``
+        reads either format back (figures need no re-simulation).
+
+        Raises
+        ------
+        ScenarioError
+            naming ``timeseries`` when it is not one of ``run_files.FORMATS``.
+        """
+        files = self.files(timeseries)
+        out = Location.of(folder)
+        if out.is_local:
+            out.mkdir()
+        for stem in (TIMESERIES, WEIGHTS):
+            remove_other_formats(out, stem, timeseries)
+        out.write_many(files)
+        return out
+
+    def files(self, timeseries: str = "parquet") -> dict[str, bytes]:
+        """``{file name: contents}`` of the run's folder as ``save`` writes it (for a caller
+        that writes them with files of its own, such as a batch's completion marker).
 
         Raises
         ------
@@ -83,16 +104,14 @@ class SimulationResult:
         import tomli_w
 
         check_format(timeseries)
-        out = Location.of(folder)
-        if out.is_local:
-            out.mkdir()
-        write_frame(out, TIMESERIES, self.timeseries, timeseries)
-        write_frame(out, WEIGHTS, weights_frame(self.timeseries.t, self.weights), timeseries)
-        (out / "summary.json").write_text(json_text(
-            {"allocator": self.allocator, "error": self.error, "wall_time": self.wall_time,
-             **self.summary}))
-        (out / "scenario.toml").write_text(tomli_w.dumps(self.scenario))
-        return out
+        summary = {"allocator": self.allocator, "error": self.error,
+                   "wall_time": self.wall_time, **self.summary}
+        return {
+            f"{TIMESERIES}.{timeseries}": frame_bytes(self.timeseries, timeseries),
+            f"{WEIGHTS}.{timeseries}": frame_bytes(
+                weights_frame(self.timeseries.t, self.weights), timeseries),
+            "summary.json": json_text(summary).encode("utf-8"),
+            "scenario.toml": tomli_w.dumps(self.scenario).encode("utf-8")}
 
     def to_csv(self, folder: str | os.PathLike[str] | Location) -> Path | Location:
         """``save(folder, timeseries="csv")``: ``timeseries.csv``, ``adaptive_weights.csv``,

@@ -6,10 +6,15 @@ A run folder holds its time series and its adaptive weights as ``timeseries.parq
 ``--timeseries csv`` keeps writing). The column names are the same in both. Readers look for
 Parquet first and fall back to CSV, so folders written before still load.
 
-Parquet: zstd-compressed, floats with the byte-stream-split encoding (it puts the bytes of
+Parquet: LZ4-compressed, floats with the byte-stream-split encoding (it puts the bytes of
 equal significance together, which the compressor then shrinks: the time series of a run is
 smooth), exact (float64 as written, no rounding), and a reader picks columns without
-parsing the others (``studies.dataset`` reads a whole study that way).
+parsing the others (``studies.dataset`` reads a whole study that way). The table is built
+from the columns' arrays directly (no pandas conversion), and column statistics are written
+for ``t`` only (``STATISTICS``: what a study's time filter prunes row groups on; the other
+columns' statistics cost a sweep's runs time and rule nothing out in a one-row-group file).
+LZ4 rather than zstd: nearly the same size on these tables, and several times faster to
+write and read. Files written with zstd (or without statistics) read the same.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from ..errors import ScenarioError
@@ -29,8 +35,9 @@ WEIGHTS = "adaptive_weights"
 FORMATS = ("parquet", "csv")
 """The formats of a run's tables, in the order readers look for them."""
 
-COMPRESSION = "zstd"
-COMPRESSION_LEVEL = 1
+COMPRESSION = "lz4"
+STATISTICS = ("t",)
+"""The columns whose Parquet statistics (min, max) are written."""
 
 
 def check_format(value: Any, field: str = "timeseries") -> str:
@@ -70,16 +77,38 @@ def frame_bytes(frame: pd.DataFrame, fmt: str) -> bytes:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    # no pandas metadata and no stored arrow schema: the parquet types alone give back the
-    # same dtypes (float64, int8, int32, bool, str), and the footer a study reader parses
-    # once per run shrinks from about 80 kB to 20 kB
-    table = pa.Table.from_pandas(frame, preserve_index=False).replace_schema_metadata(None)
+    table = arrow_table(frame)
     floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
+    stats = [name for name in STATISTICS if name in frame.columns]
     buffer = io.BytesIO()
-    pq.write_table(table, buffer, compression=COMPRESSION,
-                   compression_level=COMPRESSION_LEVEL, use_dictionary=False,
-                   use_byte_stream_split=floats or False, store_schema=False)
+    pq.write_table(table, buffer, compression=COMPRESSION, use_dictionary=False,
+                   use_byte_stream_split=floats or False, write_statistics=stats or False,
+                   store_schema=False)
     return buffer.getvalue()
+
+
+def arrow_table(frame: pd.DataFrame) -> Any:
+    """``frame`` as a ``pyarrow.Table`` without pandas metadata or a stored schema: the
+    Parquet types alone give back the same dtypes (float64, int8, int32, bool, str), and the
+    footer a study reader parses once per run stays small. The columns of each NumPy dtype
+    are taken as one 2-D array (not one pandas Series per column) and go over as its rows
+    (NaN as null, as ``pyarrow.Table.from_pandas`` does); other columns (text, nullable
+    dtypes) through pyarrow's pandas conversion. Same table as ``from_pandas``."""
+    import pyarrow as pa
+
+    groups: dict[Any, list[int]] = {}
+    for j, dtype in enumerate(frame.dtypes):
+        groups.setdefault(dtype, []).append(j)
+    arrays: list[Any] = [None] * frame.shape[1]
+    for dtype, where in groups.items():
+        if isinstance(dtype, np.dtype) and dtype.kind in "fiub":
+            block = frame.iloc[:, where].to_numpy().T  # (columns, rows)
+            for j, values in zip(where, block, strict=True):
+                arrays[j] = pa.array(values, from_pandas=True)
+        else:
+            for j in where:
+                arrays[j] = pa.array(frame.iloc[:, j], from_pandas=True)
+    return pa.Table.from_arrays(arrays, names=[str(c) for c in frame.columns])
 
 
 def write_frame(folder: str | os.PathLike[str] | Location, stem: str, frame: pd.DataFrame,
@@ -88,10 +117,18 @@ def write_frame(folder: str | os.PathLike[str] | Location, stem: str, frame: pd.
     one PUT on an object store); returns its location. The table of the other format, when
     a previous save left one, is removed first so a folder holds one of them."""
     where = Location.of(folder)
+    remove_other_formats(where, stem, fmt)
+    return (where / f"{stem}.{fmt}").write_bytes(frame_bytes(frame, fmt))
+
+
+def remove_other_formats(folder: str | os.PathLike[str] | Location, stem: str,
+                         fmt: str) -> None:
+    """Remove table ``stem``'s files of the formats other than ``fmt`` from ``folder`` (a
+    previous save's), so that the folder holds one of them."""
+    where = Location.of(folder)
     for other in FORMATS:
         if other != fmt:
             (where / f"{stem}.{other}").remove()
-    return (where / f"{stem}.{fmt}").write_bytes(frame_bytes(frame, fmt))
 
 
 def read_frame(path: str | os.PathLike[str] | Location,
