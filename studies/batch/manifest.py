@@ -14,6 +14,7 @@ allocators, sweep spec, runs).
 from __future__ import annotations
 
 import datetime
+import functools
 import os
 import platform
 import subprocess
@@ -31,8 +32,10 @@ VERSIONED = ("squadlift", "numpy", "scipy", "pandas", "cvxpy", "clarabel", "osqp
 MANIFEST = "manifest.json"
 
 
+@functools.cache
 def package_version() -> str:
-    """squadlift's installed version (``0+unknown`` from a source tree never installed)."""
+    """squadlift's installed version (``0+unknown`` from a source tree never installed).
+    Read once per process (every run id holds it), like ``versions``."""
     try:
         return version("squadlift")
     except PackageNotFoundError:
@@ -40,7 +43,13 @@ def package_version() -> str:
 
 
 def versions() -> dict[str, str | None]:
-    """``{distribution: version}`` for ``VERSIONED``, plus ``python``."""
+    """``{distribution: version}`` for ``VERSIONED``, plus ``python`` (a new dict each call,
+    read once per process: the versions of what this process has loaded)."""
+    return dict(_versions())
+
+
+@functools.cache
+def _versions() -> dict[str, str | None]:
     out: dict[str, str | None] = {}
     for name in VERSIONED:
         try:

@@ -4,6 +4,7 @@ metrics every run reports (``metric_names``); shared by sweeps and failure studi
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 from collections.abc import Mapping
@@ -13,9 +14,10 @@ from ..loop.result import SimulationLog, summarize
 from .manifest import package_version
 
 
+@functools.cache
 def metric_names() -> tuple[str, ...]:
     """The keys of ``studies.loop.result.summarize``, in its order (asked of summarize itself, on a
-    one-sample log, so that the list cannot drift from it)."""
+    one-sample log, so that the list cannot drift from it; once per process)."""
     log = SimulationLog(1, 1, 1)
     log.count = 1
     return tuple(summarize(log, 1.0, 1.0, True, 1))

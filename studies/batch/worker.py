@@ -27,6 +27,10 @@ import traceback
 from collections.abc import Sequence
 from typing import Any
 
+# fsspec and pyarrow.parquet: what saving a run needs, imported with this module (on a Dask
+# worker: when it first unpickles a task) rather than inside the worker's first run
+import fsspec  # noqa: F401
+import pyarrow.parquet  # noqa: F401
 import tomli_w
 
 from ..errors import DivergenceError
