@@ -102,36 +102,37 @@ def write_files(files: Mapping[str | os.PathLike[str], bytes]) -> list[Path]:
     """
     targets = [Path(path) for path in files]
     temps: list[Path] = []
+    handles: list[Any] = []
     try:
         for target, data in zip(targets, files.values(), strict=True):
             target.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
                                        dir=target.parent)
             temps.append(Path(tmp))
-            with open(fd, "wb") as handle:
-                handle.write(data)
-        if len(temps) > 1:
-            with ThreadPoolExecutor(max_workers=len(temps)) as pool:
-                list(pool.map(_fsync_path, temps))
-        else:
-            for tmp in temps:
-                _fsync_path(tmp)
+            handles.append(open(fd, "wb"))  # noqa: SIM115 - closed below, after its fsync
+            handles[-1].write(data)
+            handles[-1].flush()
+        if handles:  # the others' fsyncs in helper threads, the first one's in this one
+            with ThreadPoolExecutor(max_workers=max(1, len(handles) - 1)) as pool:
+                waits = [pool.submit(os.fsync, h.fileno()) for h in handles[1:]]
+                os.fsync(handles[0].fileno())
+                for wait in waits:
+                    wait.result()
+        for handle in handles:
+            handle.close()
         mode = 0o666 & ~_umask()
         for tmp, target in zip(temps, targets, strict=True):
             os.chmod(tmp, mode)
             os.replace(tmp, target)
     except BaseException:
+        for handle in handles:
+            handle.close()
         for tmp in temps:
             tmp.unlink(missing_ok=True)
         raise
     for folder in dict.fromkeys(target.parent for target in targets):
         _fsync_folder(folder)
     return targets
-
-
-def _fsync_path(path: Path) -> None:
-    with open(path, "rb") as handle:
-        os.fsync(handle.fileno())
 
 
 def _fsync_folder(folder: Path) -> None:

@@ -161,12 +161,12 @@ def weights_frame(t: pd.Series | np.ndarray, weights: np.ndarray) -> pd.DataFram
     """``(k, 2, n2 + 1, 3)`` weights as a tidy table: ``t``, ``Wxi_{row}_{col}``,
     ``Weta_{row}_{col}`` (row 0 is the bias)."""
     k, _, rows, cols = weights.shape
-    data: dict[str, Any] = {"t": np.asarray(t)[:k]}
-    for c, name in enumerate(("Wxi", "Weta")):
-        for r in range(rows):
-            for j in range(cols):
-                data[f"{name}_{r}_{j}"] = weights[:, c, r, j]
-    return pd.DataFrame(data)
+    names = ["t"] + [f"{name}_{r}_{j}" for name in ("Wxi", "Weta") for r in range(rows)
+                     for j in range(cols)]
+    data = np.empty((k, len(names)))  # one float block: the columns in C order of weights
+    data[:, 0] = np.asarray(t, dtype=float)[:k]
+    data[:, 1:] = np.asarray(weights, dtype=float).reshape(k, 2 * rows * cols)
+    return pd.DataFrame(data, columns=names)
 
 
 def weights_array(frame: pd.DataFrame) -> np.ndarray:
