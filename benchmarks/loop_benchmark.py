@@ -14,6 +14,8 @@ per sample of each stage of the loop, and the numba compile time.
    the force lag), and the part of the sample that is not ``solve`` (``not_solver_us``);
    these are means over the samples. ``alloc_over_med_us`` and ``not_solver_med_us`` are the
    same per-sample differences' medians, which a shared machine's interruptions move less.
+   Each timed run starts after a full garbage collection (the warm-up's garbage is not
+   collected inside the timed loop).
 3. The summary metrics of the paper maneuver for each allocator and both rope models.
 
     python benchmarks/loop_benchmark.py [--allocators ...] [--repeat 1] [--skip-compile]
@@ -22,6 +24,7 @@ per sample of each stage of the loop, and the numba compile time.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import subprocess
 import sys
@@ -77,6 +80,7 @@ def timing_row(spec: str, scenario: Scenario, repeat: int) -> dict:
     try:
         for _ in range(repeat):
             timed = _TimedSolver(spec)
+            gc.collect()  # the set-up's garbage is not collected inside the timed loop
             result = simulate(scenario, timed.solver)
             if best is None or result.wall_time < best.wall_time:
                 # the first call is the start's (before the timed samples)

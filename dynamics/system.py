@@ -194,11 +194,14 @@ class CoupledSystem:
 
     def advance(self, t: float, x: np.ndarray, dt: float, rotor_speeds_sq: np.ndarray,
                 rope_forces: np.ndarray | None, rope_intact: np.ndarray | None,
-                motor_ok: np.ndarray | None, substeps: int = 1) -> np.ndarray:
+                motor_ok: np.ndarray | None, substeps: int = 1,
+                out: np.ndarray | None = None) -> np.ndarray:
         """``step`` without building or validating a ``PlantInput`` (a closed loop's path):
         ``x`` ``(12 (n + 1),)`` and ``rotor_speeds_sq`` ``(n, 4)`` float arrays,
         ``rope_forces`` ``(n, 3)`` (ideal ropes) or ``None``, the masks ``(n,)`` bool or
-        ``None`` (all True). The result is still checked (gimbal lock, finiteness)."""
+        ``None`` (all True); the new state is written into ``out`` (a float array like ``x``,
+        ``x`` itself allowed) when given, else into a new array. The result is still checked
+        (gimbal lock, finiteness)."""
         ones = self._ones
         if rope_forces is None:
             rope_forces = self._zero_forces
@@ -213,7 +216,7 @@ class CoupledSystem:
         motor = ones if motor_ok is None else motor_ok.astype(float)
         kernel.hold(rotor_speeds_sq, rope_forces, intact, motor, self._elastic,
                     self._rope_params, self._unmix, self._weight, self._held, self._held_forces)
-        return self._rk4(t, x, dt, substeps)
+        return self._rk4(t, x, dt, substeps, out)
 
     def _wind_table(self, t: float, dt: float, substeps: int) -> np.ndarray:
         """The wind force at each RK4 stage time ``(substeps, 3, 3)`` for a wind that is not a
@@ -234,8 +237,10 @@ class CoupledSystem:
                              f"t={t:g} s (unstable: reduce dt or raise substeps)")
         return out
 
-    def _rk4(self, t: float, x: np.ndarray, dt: float, substeps: int) -> np.ndarray:
-        out = np.empty_like(x)
+    def _rk4(self, t: float, x: np.ndarray, dt: float, substeps: int,
+             out: np.ndarray | None = None) -> np.ndarray:
+        if out is None:
+            out = np.empty_like(x)
         table = self._no_table if self._wind_kind != kernel.TABLE else \
             self._wind_table(t, dt, substeps)
         code = kernel.rk4(t, x, dt, substeps, self._wind_kind, self._gust, table, self._elastic,

@@ -241,8 +241,9 @@ def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, held, held_forces, 
         body_params, inertias, scratch, out):
     """``substeps`` classic RK4 steps of ``dt / substeps`` from ``x`` into ``out``, the input
     held (``hold``), the wind at each stage's time, in the rows of ``scratch`` (module
-    docstring). Returns ``OK``; ``GIMBAL`` (``out`` holds the stage state that reached it);
-    or ``NOT_FINITE`` (``out`` holds the final state)."""
+    docstring); ``out`` may be ``x`` (read once, at the start). Returns ``OK``; ``GIMBAL``
+    (``out`` holds the stage state that reached it); or ``NOT_FINITE`` (``out`` holds the
+    final state)."""
     size = x.shape[0]
     h = dt / substeps
     k1, k2, k3, k4 = scratch[0], scratch[1], scratch[2], scratch[3]

@@ -234,6 +234,11 @@ class ClosedLoop:
         self._refs, self._points = self._agent_rows[:3], self._agent_rows[3]
         self._forces = self._agent_rows[4]
         self._n = n  # ``Scenario.n`` (a property that reads the tie points) once per run
+        # the state in two buffers, sample after sample (the plant writes the next state into
+        # the one the sample does not read), each with its load and quad-rotor views
+        self._states = (np.empty(x.shape[0]), np.empty(x.shape[0]))
+        self._views = tuple((s[:12], s[12:].reshape(n, 12)) for s in self._states)
+        self._see(x)
         self._yaw = np.full(n, float(s.quad_control.yaw))
         self._rest_lengths = np.full(n, float(self.rest_length))
         self._hang = s.failure_response.uses("hang") and bool(s.failures)
@@ -248,8 +253,11 @@ class ClosedLoop:
     # -- one sample of Figure 2 -----------------------------------------------------------
     def sample(self, k: int, x: np.ndarray, timer: StageTimer) -> tuple[Sample, np.ndarray]:
         """Sample ``k`` from state ``x``: every stage once, each lap timed. Returns the
-        sample (the loop's buffers: see ``Sample``) and the state one ``dt`` later."""
+        sample (the loop's buffers: see ``Sample``) and the state one ``dt`` later (one of
+        the loop's two state buffers: copy it to keep it past the next sample)."""
         t = k * self._dt
+        if x is not self._x:
+            self._see(x)
         cmd = self.wrench(t, x)
         timer.lap(k, WRENCH)
         result, forces, rot, active = self.allocate(t, x, cmd)
@@ -261,13 +269,26 @@ class ClosedLoop:
         applied = self.plant.forces(t, x, forces)
         speeds_sq = self.quads(x, refs, applied, forces)
         timer.lap(k, QUADS)
-        x_next = self.plant.step(t, x, self._dt, speeds_sq, forces)
+        x_next = self.plant.step(t, x, self._dt, speeds_sq, forces, self._next)
         timer.lap(k, PLANT)
         sample = self._sample
         sample.k, sample.t, sample.x, sample.allocation = k, t, x, result
         sample.applied, sample.active = applied, active
         sample.transition = self.generator.transition_active
         return sample, x_next
+
+    def _see(self, x: np.ndarray) -> None:
+        """Make ``x`` the state the stages read: its load ``(12,)`` and quad-rotor ``(n, 12)``
+        views, and the other buffer for the next state."""
+        states = self._states
+        if x is states[0]:
+            (self._x_load, self._x_quads), self._next = self._views[0], states[1]
+        elif x is states[1]:
+            (self._x_load, self._x_quads), self._next = self._views[1], states[0]
+        else:
+            self._x_load, self._x_quads = x[:12], x[12:].reshape(self._n, 12)
+            self._next = states[0]
+        self._x = x
 
     def _respond(self, active: np.ndarray, forces: np.ndarray) -> None:
         """The failure response at a detection (the allocation's agents changed): the
@@ -293,7 +314,7 @@ class ClosedLoop:
         controller's wrench (6)-(9), returned as the rows ``(10, 3)`` of
         ``control.load.LoadCommand``'s fields; raises ``ModelError`` when the load error
         exceeds ``simulation.divergence_limit``."""
-        load, ref, cmd = x[:12], self._ref, self._cmd
+        load, ref, cmd = self._x_load if x is self._x else x[:12], self._ref, self._cmd
         self.trajectory.fill(t, ref)
         aim = ref
         if self._hang:
@@ -362,7 +383,8 @@ class ClosedLoop:
         if self._parked is not None:  # failed agents clear the survivors' space
             lengths = lengths + self._parked
         v_position, v_attitude = self._pseudo_rows if cmd is self._cmd else (cmd[3], cmd[4])
-        self.generator.step(x[:12], rot, v_position, v_attitude, forces, lengths, self._refs,
+        load = self._x_load if x is self._x else x[:12]
+        self.generator.step(load, rot, v_position, v_attitude, forces, lengths, self._refs,
                             self._points)
         return self._refs, self._points
 
@@ -372,7 +394,8 @@ class ClosedLoop:
         ``(3, n, 3)``, fed forward the measured or the allocated rope forces; their squared
         rotor speeds ``(n, 4)``."""
         feedforward = applied if self._measured else forces
-        return self.quad_controller.step(x[12:].reshape(self._n, 12), refs, feedforward,
+        quads = self._x_quads if x is self._x else x[12:].reshape(self._n, 12)
+        return self.quad_controller.step(quads, refs, feedforward,
                                          self._yaw)
 
 

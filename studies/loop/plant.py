@@ -85,18 +85,19 @@ class LoopPlant:
         return self.system.rope_forces(x, PlantInput(self._idle, None, intact, motor))
 
     def step(self, t: float, x: np.ndarray, dt: float, rotor_speeds_sq: np.ndarray,
-             allocated: np.ndarray) -> np.ndarray:
-        """The state ``(12 (n + 1),)`` at ``t + dt`` (RK4, ``CoupledSystem.advance``)."""
+             allocated: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The state ``(12 (n + 1),)`` at ``t + dt`` (RK4, ``CoupledSystem.advance``), into
+        ``out`` when given."""
         if self._intact:
             return self.system.advance(t, x, dt, rotor_speeds_sq,
                                        allocated if self.ideal else None, None, None,
-                                       self.substeps)
+                                       self.substeps, out)
         intact, motor = self._masks(t)
         transmitted = None
         if self.ideal:  # ideal ropes transmit the allocated forces, none without motors
             transmitted = allocated if motor is None else allocated * motor[:, None]
         return self.system.advance(t, x, dt, rotor_speeds_sq, transmitted, intact, motor,
-                                   self.substeps)
+                                   self.substeps, out)
 
 
 __all__ = ["FailureSchedule", "LoopPlant", "failure_masks"]
