@@ -71,9 +71,7 @@ from .models import (
 from .plant import FailureSchedule, LoopPlant, failure_masks
 from .result import SimulationLog, SimulationResult, summarize
 from .sample import Sample
-from .timer import STAGES, StageTimer
-
-WRENCH, ALLOCATE, COMMAND, QUADS, PLANT, RECORD = range(len(STAGES))
+from .timer import StageTimer, clock
 
 E3 = np.array([0.0, 0.0, 1.0])
 
@@ -255,22 +253,22 @@ class ClosedLoop:
         """Sample ``k`` from state ``x``: every stage once, each lap timed. Returns the
         sample (the loop's buffers: see ``Sample``) and the state one ``dt`` later (one of
         the loop's two state buffers: copy it to keep it past the next sample)."""
-        t = k * self._dt
+        t, lap = k * self._dt, timer.lap
         if x is not self._x:
             self._see(x)
         cmd = self.wrench(t, x)
-        timer.lap(k, WRENCH)
+        lap(clock())
         result, forces, rot, active = self.allocate(t, x, cmd)
-        timer.lap(k, ALLOCATE)
+        lap(clock())
         if active is not None:
             self._respond(active, forces)
         refs, _ = self.command(x, rot, cmd, forces)
-        timer.lap(k, COMMAND)
+        lap(clock())
         applied = self.plant.forces(t, x, forces)
         speeds_sq = self.quads(x, refs, applied, forces)
-        timer.lap(k, QUADS)
+        lap(clock())
         x_next = self.plant.step(t, x, self._dt, speeds_sq, forces, self._next)
-        timer.lap(k, PLANT)
+        lap(clock())
         sample = self._sample
         sample.k, sample.t, sample.x, sample.allocation = k, t, x, result
         sample.applied, sample.active = applied, active
@@ -418,12 +416,13 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
     error: str | None = None
     x = loop.start()
     start = time.perf_counter()
+    lap = timer.lap
     for k in range(steps):
         try:
-            timer.start(k)
+            lap(clock())  # the sample's start; each stage's end is a lap too
             sample, x = loop.sample(k, x, timer)
             log.record(sample)
-            timer.lap(k, RECORD)
+            lap(clock())
         except (ModelError, FloatingPointError, np.linalg.LinAlgError) as exc:
             error = f"t = {k * sim.dt:.3f} s: {exc}"
             break

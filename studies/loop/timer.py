@@ -11,32 +11,34 @@ STAGES = ("wrench", "allocate", "command", "quads", "plant", "record")
 
 _WIDTH = len(STAGES)
 
+clock = perf_counter
+"""The clock whose readings ``StageTimer.lap`` takes (seconds)."""
+
 
 class StageTimer:
     """Seconds spent in each of ``STAGES`` at each of ``steps`` samples, ``times`` ``(steps,
-    len(STAGES))``. ``start(k)`` before sample ``k``, ``lap(k, j)`` at the end of stage ``j``:
-    each lap is the time since the previous one (the loop stores only the clock readings, in
-    a flat list: a list item store costs less than a 2-D array's; ``times`` subtracts them).
+    len(STAGES))``.
+
+    ``lap(clock())`` stores a reading of ``clock`` (``time.perf_counter``): one at the start
+    of each sample and one at the end of each of its stages, in order; each stage's time is
+    the difference from the reading before. ``lap`` is the bound ``append`` of the list of
+    readings (no Python frame per reading: the loop takes seven a sample).
     """
 
     def __init__(self, steps: int):
         self._steps = steps
-        self._stamps = [0.0] * (steps * _WIDTH)
-        self._starts = [0.0] * steps
-
-    def start(self, k: int) -> None:
-        self._starts[k] = perf_counter()
-
-    def lap(self, k: int, stage: int) -> None:
-        self._stamps[k * _WIDTH + stage] = perf_counter()
+        self._stamps: list[float] = []
+        self.lap = self._stamps.append
 
     @property
     def times(self) -> np.ndarray:
-        """The laps ``(steps, len(STAGES))`` (s), a new array; zero for a stage not reached
-        (the sample where a run stopped, the samples after it)."""
-        stamps = np.array(self._stamps).reshape(self._steps, _WIDTH)
-        before = np.column_stack([self._starts, stamps[:, :-1]])
-        return np.where(stamps > 0.0, stamps - before, 0.0)
+        """The laps ``(steps, len(STAGES))`` (s), a new array; zeros for the samples not
+        completed (the one where a run stopped, and after)."""
+        done = min(len(self._stamps) // (_WIDTH + 1), self._steps)
+        stamps = np.array(self._stamps[:done * (_WIDTH + 1)]).reshape(done, _WIDTH + 1)
+        out = np.zeros((self._steps, _WIDTH))
+        out[:done] = np.diff(stamps, axis=1)
+        return out
 
     def total(self, *stages: str) -> np.ndarray:
         """Per-sample sum ``(steps,)`` of the named stages."""
