@@ -213,10 +213,13 @@ class DaskExecutor:
             future = self._client.submit(fn, task, *args, key=key, pure=False)
             owner[future.key] = task
             self._futures.append(future)
-        for future in as_completed(self._futures):
+        # results gathered by the client's event loop as they finish (not one round trip
+        # to the worker per result from this thread)
+        for future, value in as_completed(self._futures, with_results=True,
+                                          raise_errors=False):
             task = owner[future.key]
             if future.status == "finished":
-                yield task, future.result(), None
+                yield task, value, None
             elif future.status == "cancelled":
                 yield task, None, cf.CancelledError(f"{future.key} was cancelled")
             else:
