@@ -140,10 +140,9 @@ def run_batch(batch: Batch, store: FolderStore, executor: Any, *, force: bool = 
         try:
             # connect (or start the cluster) before writing anything; nothing to do, none
             with executor if todo else contextlib.nullcontext():
-                store.write_manifest(manifest)
                 for task in todo:
                     store.clear_marker(task)
-                writer.write(rows)
+                writer.write(rows, manifest)
                 done = (executor.map_unordered(batch.work, todo, store.runs_dir,
                                                *batch.args) if todo else ())
                 for task, row, exc in done:
@@ -161,13 +160,11 @@ def run_batch(batch: Batch, store: FolderStore, executor: Any, *, force: bool = 
             for task in todo:  # runs that finished while the parent was being interrupted
                 if task.run_id not in rows and (row := store.marker(task)) is not None:
                     rows[task.run_id] = _resumed(batch, task, row)
-            writer.write(rows)
-            store.write_manifest(_finished(manifest, counts, skipped, interrupted=True))
+            writer.write(rows, _finished(manifest, counts, skipped, interrupted=True))
             raise
         finally:
             bar.close()
-        table = writer.write(rows)
-        store.write_manifest(_finished(manifest, counts, skipped, interrupted=False))
+        table = writer.write(rows, _finished(manifest, counts, skipped, interrupted=False))
     return BatchResult(table, counts["computed"], skipped, counts["failed"])
 
 
@@ -188,9 +185,11 @@ class _TableWriter:
         self.store, self.batch, self.order = store, batch, [t.run_id for t in tasks]
         self.last = -math.inf
 
-    def write(self, rows: dict[str, dict[str, Any]]) -> pd.DataFrame:
+    def write(self, rows: dict[str, dict[str, Any]],
+              manifest: dict[str, Any] | None = None) -> pd.DataFrame:
+        """The table of ``rows`` (and ``manifest.json`` after it, when given)."""
         frame = self.batch.table(rows[r] for r in self.order if r in rows)
-        self.store.write_table(self.batch.table_file, frame)
+        self.store.write_table(self.batch.table_file, frame, manifest)
         self.last = time.monotonic()
         return frame
 

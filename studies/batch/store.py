@@ -6,7 +6,8 @@ The batch runner (``studies.batch.runner``) touches its output only through thes
   files, marker last: ``studies.batch.worker``); it pickles, so a Dask worker on another
   machine writes straight into the same object store;
 - ``marker(task)``: a run's verified completion marker, or ``None``; ``clear_marker``;
-- ``write_table(name, frame)``: one result table (CSV, in one piece);
+- ``write_table(name, frame, manifest=None)``: one result table (CSV, in one piece),
+  and ``manifest.json`` with it when given;
 - ``write_manifest`` / ``read_manifest``: ``manifest.json``;
 - ``lock()``: a context manager holding the folder for one batch at a time;
 - ``figures()``: a local folder to draw the figures in (``figures/`` itself, or a temporary
@@ -87,8 +88,14 @@ class FolderStore:
     def clear_marker(self, task: RunTask) -> None:
         (self.runs_dir / task.run_id / MARKER).remove()
 
-    def write_table(self, name: str, frame: pd.DataFrame) -> None:
-        (self.root / name).write_bytes(frame.to_csv(index=False).encode("utf-8"))
+    def write_table(self, name: str, frame: pd.DataFrame,
+                    manifest: dict[str, Any] | None = None) -> None:
+        """Write the table ``name`` (CSV); with ``manifest``, ``manifest.json`` too, after
+        it, in one ``Location.write_many`` (on a local disk: fsynced together)."""
+        files = {name: frame.to_csv(index=False).encode("utf-8")}
+        if manifest is not None:
+            files[MANIFEST] = json_text(manifest).encode("utf-8")
+        self.root.write_many(files)
 
     def write_manifest(self, manifest: dict[str, Any]) -> None:
         (self.root / MANIFEST).write_text(json_text(manifest))
