@@ -19,7 +19,9 @@ A sweep or failure study folder (local or any fsspec URL) holds one time series 
   ``wind.amplitude`` is compared as a whole, so ``[[1, 1, 1], [2, 2, 2]]`` picks two
   amplitudes), or ``{name: callable}`` (a predicate on the value);
 - ``filter`` is a pyarrow expression on the time-series columns, pushed down to the scan
-  (row groups whose statistics rule it out are skipped).
+  (row groups whose statistics rule it out are skipped: run files carry statistics for ``t``,
+  ``studies.loop.run_files.STATISTICS``; a filter on another column reads and tests its rows,
+  with the same result).
 
 List-valued parameters come back as tuples, so they group and compare; text keys
 (``run_id``, ``allocator``, ...) as pandas categoricals (one code per sample, not a string).
