@@ -218,8 +218,8 @@ class AllocationProblem:
         # R, f, tau, arms, axes as rows; wrench, norms, slack flat (two allocations: every
         # field below is a plain slice or row of them, no reshape)
         rows, flat = np.empty((5 + 2 * n, 3)), np.empty(6 + 2 * n)
-        code, bad = _geometry(self.tie_points, rot, force, torque, self.sphere_height,
-                              self.sphere_radius, rows, flat)
+        code = _geometry(self.tie_points, rot, force, torque, self.sphere_height,
+                         self.sphere_radius, rows, flat)
         if code == _NOT_FINITE:
             name = ("rotation" if not np.isfinite(rot).all() else
                     "force" if not np.isfinite(force).all() else "torque")
@@ -243,7 +243,8 @@ class AllocationProblem:
                       axes=rows[5 + n:], axis_norms=norms, cone_slack=flat[6 + n:],
                       wrench=flat[:6], mask=mask, active=None if active is None else mask,
                       defect=None)
-        if code == _ILL_POSED:
+        if code >= _ILL_POSED:
+            bad = code - _ILL_POSED
             fields["defect"] = (
                 f"tie_points[{bad}] lies inside the constraint sphere (|R p - r_o e3| = "
                 f"{norms[bad]:.4g} <= r = {self.sphere_radius:.4g}): (12) is ill-posed "

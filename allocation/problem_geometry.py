@@ -21,8 +21,9 @@ def _geometry(tie, rot, force, torque, r_o, radius, rows, flat):
     ``(5 + 2 n, 3)`` ``R`` (3 rows), ``f``, ``tau``, ``arms = R p_i`` (n rows) and ``axes = a_i
     = R p_i - r_o e3`` (n rows); into the flat ``flat`` ``(6 + 2 n,)`` ``wrench = (f, tau)``
     (6), ``norms = |a_i|`` (n) and ``slack = |a_i|^2 - r^2`` (n) of (11)-(12). Returns
-    ``(code, index)``: ``_NOT_FINITE``, ``_NOT_ROTATION`` (R^T R = I and det R = +1 to 1e-6),
-    ``_ILL_POSED`` with the first tie point inside the sphere, or ``_OK``."""
+    ``_NOT_FINITE``, ``_NOT_ROTATION`` (R^T R = I and det R = +1 to 1e-6), ``_ILL_POSED + i``
+    with ``i`` the first tie point inside the sphere, or ``_OK`` (one number: no tuple to
+    box)."""
     n = tie.shape[0]
     arms, axes, norms, slack = 5, 5 + n, 6, 6 + n
     total = 0.0
@@ -33,7 +34,7 @@ def _geometry(tie, rot, force, torque, r_o, radius, rows, flat):
             rows[r, c] = rot[r, c]
         total += force[r] + torque[r] + rot[r, 0] + rot[r, 1] + rot[r, 2]
     if not math.isfinite(total):
-        return _NOT_FINITE, -1
+        return _NOT_FINITE
     worst = 0.0
     for a in range(3):
         for b in range(a, 3):
@@ -43,7 +44,7 @@ def _geometry(tie, rot, force, torque, r_o, radius, rows, flat):
            - rot[0, 1] * (rot[1, 0] * rot[2, 2] - rot[1, 2] * rot[2, 0])
            + rot[0, 2] * (rot[1, 0] * rot[2, 1] - rot[1, 1] * rot[2, 0]))
     if not worst <= 1e-6 or det <= 0.0:
-        return _NOT_ROTATION, -1
+        return _NOT_ROTATION
     bad = -1
     for i in range(n):
         sq = 0.0
@@ -58,8 +59,8 @@ def _geometry(tie, rot, force, torque, r_o, radius, rows, flat):
         if flat[slack + i] <= 0.0 and bad < 0:
             bad = i
     if bad >= 0:
-        return _ILL_POSED, bad
-    return _OK, -1
+        return _ILL_POSED + bad
+    return _OK
 
 
 @njit(cache=True)

@@ -246,7 +246,7 @@ class CoupledSystem:
         code = kernel.rk4(t, x, dt, substeps, self._wind_kind, self._gust, table, self._elastic,
                           self._held, self._held_forces, self._rope_params, self.tie_points,
                           self._body_params, self._inertias, self._scratch, out)
-        return self._checked(code, out, t, dt)
+        return out if code == kernel.OK else self._checked(code, out, t, dt)
 
     def tie_points_world(self, x: np.ndarray | SystemState) -> tuple[np.ndarray, np.ndarray]:
         """``(positions (n, 3), velocities (n, 3))`` of the tie points, world frame:
