@@ -79,7 +79,8 @@ def frame_bytes(frame: pd.DataFrame, fmt: str) -> bytes:
 
     table = arrow_table(frame)
     floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
-    stats = [name for name in STATISTICS if name in frame.columns]
+    names = set(table.column_names)
+    stats = [name for name in STATISTICS if name in names]
     buffer = io.BytesIO()
     pq.write_table(table, buffer, compression=COMPRESSION, use_dictionary=False,
                    use_byte_stream_split=floats or False, write_statistics=stats or False,
@@ -108,7 +109,7 @@ def arrow_table(frame: pd.DataFrame) -> Any:
         else:
             for j in where:
                 arrays[j] = pa.array(frame.iloc[:, j], from_pandas=True)
-    return pa.Table.from_arrays(arrays, names=[str(c) for c in frame.columns])
+    return pa.Table.from_arrays(arrays, names=[str(c) for c in frame.columns.tolist()])
 
 
 def write_frame(folder: str | os.PathLike[str] | Location, stem: str, frame: pd.DataFrame,
