@@ -235,7 +235,7 @@ class ClosedLoop:
         # the state in two buffers, sample after sample (the plant writes the next state into
         # the one the sample does not read), each with its load and quad-rotor views
         self._states = (np.empty(x.shape[0]), np.empty(x.shape[0]))
-        self._views = tuple((s[:12], s[12:].reshape(n, 12)) for s in self._states)
+        self._views = tuple((buf[:12], buf[12:].reshape(n, 12)) for buf in self._states)
         self._see(x)
         self._yaw = np.full(n, float(s.quad_control.yaw))
         self._rest_lengths = np.full(n, float(self.rest_length))
@@ -360,7 +360,7 @@ class ClosedLoop:
         problem = base.updated(rot, force, torque, active)
         result = self.solver.solve(problem)
         # found, or degraded: this sample's own answer; else the allocator's own fallback
-        forces = result.forces if result.usable else self.solver.fallback(problem)
+        forces = result.forces if result.status.usable else self.solver.fallback(problem)
         if self._lag > 0.0:  # the ropes' forces follow the allocation with a lag
             smooth = self._dt / (self._lag + self._dt)
             self._held = self._held + smooth * (forces - self._held)
