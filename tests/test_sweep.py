@@ -221,6 +221,21 @@ def test_ctrl_c_keeps_finished_runs_writes_the_summary_and_exits_130(tmp_path, m
     assert (resumed.computed, resumed.skipped) == (6, 2)
 
 
+def test_pool_workers_use_one_blas_thread_unless_the_environment_says_otherwise(monkeypatch):
+    from studies.batch.executors import ProcessExecutor
+
+    names = ["OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"]
+    for name in names:
+        monkeypatch.delenv(name, raising=False)
+    with ProcessExecutor(1) as executor:
+        seen = {task: value for task, value, _ in executor.map_unordered(os.getenv, names)}
+    assert seen == dict.fromkeys(names, "1")
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    with ProcessExecutor(1) as executor:
+        seen = {task: value for task, value, _ in executor.map_unordered(os.getenv, names)}
+    assert seen["OPENBLAS_NUM_THREADS"] == "2" and seen["OMP_NUM_THREADS"] == "1"
+
+
 def test_interrupting_the_process_pool_stops_its_workers_at_once():
     import multiprocessing
 

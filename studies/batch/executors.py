@@ -8,7 +8,11 @@ what it raised, or ``None``). Leaving the ``with`` block by an exception (Ctrl-C
 - ``SerialExecutor``: in this process, in order (``jobs = 1``; easiest to debug).
 - ``ProcessExecutor(jobs)``: ``concurrent.futures.ProcessPoolExecutor`` with the ``spawn``
   start method; workers ignore SIGINT (the parent handles Ctrl-C and stops them) and exit
-  when their parent dies (so a ``kill -9`` of the parent leaves nothing computing).
+  when their parent dies (so a ``kill -9`` of the parent leaves nothing computing). Like a
+  Dask worker, each uses one BLAS/OpenMP thread (``SINGLE_THREADED``, set before the worker
+  imports NumPy, unless the environment already sets them): a run's 3x3 to 12x12 linear
+  algebra gains nothing from more, and ``jobs`` processes with a BLAS thread pool each
+  oversubscribe the cores.
 - ``DaskExecutor("local", jobs)``: a ``LocalCluster`` of ``jobs`` worker processes with one
   thread each (no dashboard), started with SIGINT ignored so that Ctrl-C is the parent's
   alone (a Ctrl-C during those seconds of start-up is lost); ``DaskExecutor(address)``: a
@@ -35,6 +39,10 @@ from typing import Any
 from ..errors import ScenarioError
 
 Outcome = tuple[Any, Any, BaseException | None]
+
+SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+"""The environment a pool worker starts with when the user set none of these (what
+``distributed`` gives its workers)."""
 
 
 def make_executor(dask: Any = None, jobs: int = 1) -> SerialExecutor | ProcessExecutor \
@@ -104,7 +112,10 @@ class ProcessExecutor:
 
 
 def _worker_init(parent: int) -> None:
-    """In each pool worker: leave Ctrl-C to the parent, and exit if the parent dies."""
+    """In each pool worker: one BLAS thread (before NumPy is imported here), leave Ctrl-C to
+    the parent, and exit if the parent dies."""
+    for name, value in SINGLE_THREADED.items():
+        os.environ.setdefault(name, value)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch() -> None:
