@@ -433,12 +433,14 @@ def test_paper_cut_with_a_tenth_of_a_second_delay_is_lost_by_the_quadrotors(pape
 def test_paper_cut_on_elastic_ropes_tilts_the_load_until_the_problem_is_ill_posed(paper_cut):
     """Elastic ropes: the load gets what the quad-rotors' positions produce. Rope 3's quad
     cannot follow its jumping reference, the load rolls until a tie point enters the sphere
-    (ill-posed samples within ~1 s) and the load falls away, although the survivability map
+    (ill-posed samples within ~2 s: the formation that holds the load's attitude,
+    ``quad_control.tie_attitude``, slows the roll but cannot stop it) and the load falls
+    away, although the survivability map
     says a perfect controller on the reference at 30 s still has a feasible allocation."""
     table, _, _ = paper_cut
     for delay in (0.0, 0.1):
         row = table.loc[(delay, "elastic")]
-        assert row.alloc_ill_posed > 0 and row.first_ill_posed < 1.5
+        assert row.alloc_ill_posed > 0 and row.first_ill_posed < 2.5
         assert not row.recovered and row.pos_err_peak > 5.0
     helix_only = SurvivabilityGrid(helix_samples=64, horizontal=(), vertical=(),
                                    headings=(), rolls=(), pitches=())

@@ -240,6 +240,9 @@ class ClosedLoop:
         self._yaw = np.full(n, float(s.quad_control.yaw))
         self._rest_lengths = np.full(n, float(self.rest_length))
         self._hang = s.failure_response.uses("hang") and bool(s.failures)
+        self._formation = s.formation_attitude()
+        self._tied_load = np.zeros(12)  # the load state (16) places the tie points at
+        self._aimed = self._ref  # the reference the load controller aimed at this sample
         self._measured = s.quad_control.rope_feedforward == "measured"
         self._dt, self._lag = s.simulation.dt, s.allocation.force_lag
         self._limit = s.simulation.divergence_limit
@@ -321,6 +324,7 @@ class ClosedLoop:
                 aim = self._aim
                 aim[:3] = ref[:3]
                 aim[3:] = hanging_attitude(load[3:6], load[9:12], ref[3], ref[4], ref[5])
+        self._aimed = aim
         try:
             err = self.load_controller.fill(load, aim, cmd)
         except ModelError:  # e_xi = xi_r - xi, written even at gimbal lock: a diverged run
@@ -373,7 +377,14 @@ class ClosedLoop:
                 forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The command generator C: the filtered quad-rotor references ``(3, n, 3)`` (value,
         rate, acceleration) and the raw (16) points ``(n, 3)``, with each rope's length for
-        its force (its rest length plus the stretch); ``cmd`` the wrench rows ``(10, 3)``."""
+        its force (its rest length plus the stretch); ``cmd`` the wrench rows ``(10, 3)``.
+
+        With ``Scenario.formation_attitude`` (elastic ropes by default) the tie points of (16)
+        are placed at the attitude the load controller aims at, ``R(eta_r) p_i``, not at the
+        measured one: a load that tilts away stretches the ropes on one side and slackens them
+        on the other, and that torque, ``sum_i k_i |p_i x d_i|^2`` per radian in series with
+        the quad-rotors' position loops, holds it. With the measured attitude the formation
+        turns with the load and only the allocated torque (``k_p`` per radian) does."""
         lengths = self._rest_lengths  # ideal ropes: l_i, whatever the force
         if self.compliance > 0.0:
             lengths = self.rest_length + self.compliance * np.sqrt(
@@ -382,6 +393,11 @@ class ClosedLoop:
             lengths = lengths + self._parked
         v_position, v_attitude = self._pseudo_rows if cmd is self._cmd else (cmd[3], cmd[4])
         load = self._x_load if x is self._x else x[:12]
+        if self._formation:  # (16) at the attitude aimed at: R(eta_r) p_i, its rates
+            aim, tied = self._aimed, self._tied_load
+            tied[:] = load
+            tied[3:6], tied[9:12] = aim[3], aim[4]
+            load, rot, v_attitude = tied, rotation(aim[3]), aim[5]
         self.generator.step(load, rot, v_position, v_attitude, forces, lengths, self._refs,
                             self._points)
         return self._refs, self._points
