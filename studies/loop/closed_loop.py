@@ -44,6 +44,7 @@ from control import (
     QuadGains,
 )
 from control.load_frame import LoadFrameCommandGenerator
+from control.tension import realised_tensions
 from control.transition import hanging_attitude
 from dynamics.errors import ModelError
 from dynamics.quadrotor import Quadrotor
@@ -241,6 +242,10 @@ class ClosedLoop:
         self._rest_lengths = np.full(n, float(self.rest_length))
         self._hang = s.failure_response.uses("hang") and bool(s.failures)
         self._formation = s.formation_attitude()
+        self._realise = (s.failure_response.uses("realise") and s.rope.model == "elastic"
+                         and bool(s.failures))
+        self._bound = s.rope_force_bound()
+        self._asked = (self._cmd[0], self._cmd[1])  # the wrench the allocation was asked
         self._tied_load = np.zeros(12)  # the load state (16) places the tie points at
         self._aimed = self._ref  # the reference the load controller aimed at this sample
         self._measured = s.quad_control.rope_feedforward == "measured"
@@ -361,6 +366,7 @@ class ClosedLoop:
             pull = pull * (~active & self._tied)[:, None]
             force = force - pull.sum(axis=0)
             torque = torque - cross_rows(self.tie_points @ rot.T, pull).sum(axis=0)
+        self._asked = (force, torque)
         problem = base.updated(rot, force, torque, active)
         result = self.solver.solve(problem)
         # found, or degraded: this sample's own answer; else the allocator's own fallback
@@ -387,8 +393,15 @@ class ClosedLoop:
         turns with the load and only the allocated torque (``k_p`` per radian) does."""
         lengths = self._rest_lengths  # ideal ropes: l_i, whatever the force
         if self.compliance > 0.0:
-            lengths = self.rest_length + self.compliance * np.sqrt(
-                np.einsum("ij,ij->i", forces, forces))
+            sizes = np.sqrt(np.einsum("ij,ij->i", forces, forces))
+            active = self._counted
+            if self._realise and active is not None and not active.all():
+                arms = self.tie_points @ rot.T  # the measured attitude: where the ropes are
+                quads = x[12:].reshape(self._n, 12)[:, :3]
+                sizes = realised_tensions(arms, quads, x[:3] + arms, *self._asked, sizes,
+                                          active, self.scenario.failure_response.realise_weight,
+                                          self._bound)
+            lengths = self.rest_length + self.compliance * sizes
         if self._parked is not None:  # failed agents clear the survivors' space
             lengths = lengths + self._parked
         v_position, v_attitude = self._pseudo_rows if cmd is self._cmd else (cmd[3], cmd[4])

@@ -251,6 +251,15 @@ class FailureResponseSection(Section):
         why="rad; not given: the envelope's commanded tilt (max_tilt - tilt_margin = 0.55) "
             "less 0.1 rad for the survivor's own acceleration (the transition, the position "
             "loop)")
+    realise: bool = param(
+        True, why="elastic ropes: after detection (16)'s stretch is for the tensions that best "
+                  "realise the asked wrench along the ropes' MEASURED directions "
+                  "(control.tension), not the allocation's sizes: a survivor metres off its "
+                  "direction turns its rope's force, and the sizes make up for it while it "
+                  "flies there (no effect on ideal ropes, whose load gets the allocation)")
+    realise_weight: float = param(
+        0.1, above=0.0, why="not given: mu of control.tension, the pull of the sizes toward "
+                            "the allocation's, against the wrench's squared residual (N^2)")
     hang: bool = param(
         False, why="after detection the load's roll and pitch are free to hang (only damped), "
                   "its position and yaw tracked. Off by default: with the paper layout and "
