@@ -138,7 +138,8 @@ def _solve_set(task: _SetTask) -> list[dict[str, Any]]:
                 problem = AllocationProblem(tie, rotation(np.array(point.attitude)),
                                             np.array(point.force), np.array(point.torque),
                                             a.sphere_height, a.sphere_radius, bound, active,
-                                            a.tie_break, scenario.allocation_priority())
+                                            scenario.tie_break_weight(),
+                                            scenario.allocation_priority())
             except AllocationError:
                 row.update(status="ill-posed", feasible=False, certified=False,
                            max_force=math.nan, objective=math.nan, **_achieved(None, None))

@@ -182,7 +182,7 @@ class ClosedLoop:
         a = s.allocation
         self._problem = AllocationProblem(self.tie_points, rot, cmd.force, cmd.torque,
                                           a.sphere_height, a.sphere_radius,
-                                          s.rope_force_bound(), active, a.tie_break,
+                                          s.rope_force_bound(), active, s.tie_break_weight(),
                                           s.allocation_priority())
         response = s.failure_response
         self._carried, self._parked, self._tied = None, None, None

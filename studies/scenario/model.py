@@ -53,12 +53,14 @@ class AllocationSection(Section):
                           "redistribution is not a step the quads cannot fly")
     thrust_reserve: float = param(0.3, min=0.0, max=0.95,
                                   why="fraction of max thrust kept for attitude control")
-    tie_break: float = param(
-        1e-2, min=0.0,
+    tie_break: float | None = param(
+        None, min=0.0,
         why="not in the paper: (14) is degenerate for the symmetric layout (any split between "
             "the diagonal pairs costs the same) and the answer slides until a rope goes slack; "
-            "+0.005 sum |F|^2 picks the balanced split, raising (14) by ~4e-6 relative; 0 = "
-            "the paper verbatim")
+            "not given: 0.01 on ideal ropes (+0.005 sum |F|^2 picks the balanced split, "
+            "raising (14) by ~4e-6 relative), 1.0 on elastic ones (an elastic rope near slack "
+            "pulls 1 N per cm its quad-rotor strays: 0.01 left 4 of the 6-rope rectangle's "
+            "ropes below 1 N and its intact run diverged in the gusts); 0 = the paper verbatim")
     priority: Literal["exact", "force-first"] = param(
         "exact", why="'exact' = the paper: a wrench the ropes cannot meet is infeasible and the "
                      "loop holds the last good forces; 'force-first': the closest wrench, force "
@@ -319,6 +321,14 @@ class Scenario(Section):
                                 "from the tie point where the load actually is ('measured')")
         check_run_size(self)
         check_tie_points(self)
+
+    def tie_break_weight(self) -> float:
+        """``allocation.tie_break``, or when not given 0.01 on ideal ropes and 1.0 on
+        elastic ones."""
+        given = self.allocation.tie_break
+        if given is not None:
+            return given
+        return 1.0 if self.rope.model == "elastic" else 0.01
 
     def formation_attitude(self) -> bool:
         """Whether (16) places the tie points at the load's reference attitude
