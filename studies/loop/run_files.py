@@ -6,15 +6,18 @@ A run folder holds its time series and its adaptive weights as ``timeseries.parq
 ``--timeseries csv`` keeps writing). The column names are the same in both. Readers look for
 Parquet first and fall back to CSV, so folders written before still load.
 
-Parquet: LZ4-compressed, floats with the byte-stream-split encoding (it puts the bytes of
+Parquet: Snappy-compressed, floats with the byte-stream-split encoding (it puts the bytes of
 equal significance together, which the compressor then shrinks: the time series of a run is
 smooth), exact (float64 as written, no rounding), and a reader picks columns without
 parsing the others (``studies.dataset`` reads a whole study that way). The table is built
-from the columns' arrays directly (no pandas conversion), and column statistics are written
-for ``t`` only (``STATISTICS``: what a study's time filter prunes row groups on; the other
-columns' statistics cost a sweep's runs time and rule nothing out in a one-row-group file).
-LZ4 rather than zstd: nearly the same size on these tables, and several times faster to
-write and read. Files written with zstd (or without statistics) read the same.
+from the frame's arrays of each dtype (``arrow_table``: not pyarrow's column-by-column pandas
+conversion), and column statistics are written for ``t`` only (``STATISTICS``: what a
+study's time filter skips files on; the other columns' statistics would cost every run's
+save, and a filter on such a column reads the file instead, with the same rows).
+Snappy rather than zstd: about 10 % larger on these tables, several times faster to write and
+read, and the codec every Parquet reader knows (pyarrow's ``lz4`` writes the format's
+deprecated LZ4 codec). Files written with zstd (or with every column's statistics) read the
+same.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ WEIGHTS = "adaptive_weights"
 FORMATS = ("parquet", "csv")
 """The formats of a run's tables, in the order readers look for them."""
 
-COMPRESSION = "lz4"
+COMPRESSION = "snappy"
 STATISTICS = ("t",)
 """The columns whose Parquet statistics (min, max) are written."""
 
