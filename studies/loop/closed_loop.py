@@ -242,8 +242,9 @@ class ClosedLoop:
         self._rest_lengths = np.full(n, float(self.rest_length))
         self._hang = s.failure_response.uses("hang") and bool(s.failures)
         self._formation = s.formation_attitude()
-        self._realise = (s.failure_response.uses("realise") and s.rope.model == "elastic"
-                         and bool(s.failures))
+        self._realise = (s.failure_response.realise_weight
+                         if s.failure_response.uses("realise") and s.rope.model == "elastic"
+                         and s.failures else None)  # mu of control.tension, or None: off
         self._bound = s.rope_force_bound()
         self._asked = (self._cmd[0], self._cmd[1])  # the wrench the allocation was asked
         self._tied_load = np.zeros(12)  # the load state (16) places the tie points at
@@ -395,12 +396,11 @@ class ClosedLoop:
         if self.compliance > 0.0:
             sizes = np.sqrt(np.einsum("ij,ij->i", forces, forces))
             active = self._counted
-            if self._realise and active is not None and not active.all():
+            if self._realise is not None and active is not None and not active.all():
                 arms = self.tie_points @ rot.T  # the measured attitude: where the ropes are
-                quads = x[12:].reshape(self._n, 12)[:, :3]
+                quads = (self._x_quads if x is self._x else x[12:].reshape(self._n, 12))[:, :3]
                 sizes = realised_tensions(arms, quads, x[:3] + arms, *self._asked, sizes,
-                                          active, self.scenario.failure_response.realise_weight,
-                                          self._bound)
+                                          active, self._realise, self._bound)
             lengths = self.rest_length + self.compliance * sizes
         if self._parked is not None:  # failed agents clear the survivors' space
             lengths = lengths + self._parked
