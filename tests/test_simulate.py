@@ -87,10 +87,12 @@ def test_elastic_soft_ropes_keep_the_load_on_track_and_the_ropes_taut():
     assert s["load_att_max"] < 0.1
     assert s["rope_force_min"] > 5.0  # never slack
     ts = result.timeseries
-    # at t = 0 the quads sit where the rope pulls exactly the allocated force
+    # at t = 0 the quads sit where the rope pulls the allocated force: start() places them
+    # for its own solve, and the first sample re-solves warm-started from it, so the two
+    # agree to the solver's tolerance (a placement 1 mm off would be 2.5e-3 here)
     first = ts.iloc[0]
     for i in range(1, soft.n + 1):
-        assert first[f"T{i}"] == pytest.approx(first[f"F{i}"], rel=1e-9)
+        assert first[f"T{i}"] == pytest.approx(first[f"F{i}"], rel=1e-5)
 
 
 def test_same_scenario_and_seed_give_identical_results():
