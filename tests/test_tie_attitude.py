@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
+from allocation import make_allocator
 from control.tension import realised_tensions
+from dynamics.rotations import rotation
 from studies.errors import ScenarioError
-from studies.loop.closed_loop import simulate
+from studies.loop.closed_loop import ClosedLoop, simulate
 from studies.scenario import Scenario
 
 ELASTIC_GUST = Scenario.paper().with_values({"rope.model": "elastic",
@@ -18,19 +20,49 @@ ELASTIC_GUST = Scenario.paper().with_values({"rope.model": "elastic",
 """The paper's scenario on 100 N/m ropes, through the first gust (25 s)."""
 
 
-def test_auto_places_the_tie_points_at_the_reference_only_on_elastic_ropes():
+def test_auto_aims_the_formations_tilt_only_on_elastic_ropes():
+    assert Scenario.paper().tie_attitude() == "measured"
     assert not Scenario.paper().formation_attitude()
+    assert ELASTIC_GUST.tie_attitude() == "tilt"
     assert ELASTIC_GUST.formation_attitude()
-    assert not ELASTIC_GUST.with_values(
-        {"quad_control.tie_attitude": "measured"}).formation_attitude()
+    measured = ELASTIC_GUST.with_values({"quad_control.tie_attitude": "measured"})
+    assert not measured.formation_attitude()
+    assert ELASTIC_GUST.with_values(
+        {"quad_control.tie_attitude": "reference"}).tie_attitude() == "reference"
 
 
-def test_a_reference_tie_attitude_on_ideal_ropes_is_refused_naming_the_field():
+@pytest.mark.parametrize("choice", ["reference", "tilt"])
+def test_an_aimed_tie_attitude_on_ideal_ropes_is_refused_naming_the_field(choice):
     with pytest.raises(ScenarioError, match="quad_control.tie_attitude") as info:
-        Scenario.paper().with_values({"quad_control.tie_attitude": "reference"})
-    assert "elastic" in str(info.value)
+        Scenario.paper().with_values({"quad_control.tie_attitude": choice})
+    assert "elastic" in str(info.value) and choice in str(info.value)
     with pytest.raises(ScenarioError, match="quad_control.tie_attitude"):
         Scenario.paper().with_values({"quad_control.tie_attitude": "upright"})
+
+
+def _points_with_the_load_yawed(choice: str, yaw: float) -> np.ndarray:
+    """The raw (16) points of the first sample with the load turned ``yaw`` rad off its
+    reference (roll and pitch on it), for ``tie_attitude = choice``."""
+    loop = ClosedLoop.build(ELASTIC_GUST.with_values({"quad_control.tie_attitude": choice}),
+                            make_allocator("sqp"))
+    x = loop.start().copy()
+    x[5] += yaw
+    cmd = loop.wrench(0.0, x)
+    forces = np.tile([0.0, 0.0, 7.5], (loop.scenario.n, 1))
+    _, points = loop.command(x, rotation(x[3:6]), cmd, forces)
+    return points.copy()
+
+
+def test_tilt_aims_roll_and_pitch_but_follows_the_measured_yaw():
+    """A load turned 0.2 rad in yaw: 'reference' keeps the formation at the aimed yaw (the
+    ropes would spring the load back), 'tilt' turns it with the load as 'measured' does."""
+    measured = _points_with_the_load_yawed("measured", 0.2)
+    tilt = _points_with_the_load_yawed("tilt", 0.2)
+    reference = _points_with_the_load_yawed("reference", 0.2)
+    assert np.allclose(tilt, measured, atol=1e-9)
+    assert np.abs(reference - measured).max() > 0.2  # the tie points are >= 1 m out
+    level = _points_with_the_load_yawed("reference", 0.0)
+    assert np.allclose(reference, level, atol=1e-9)
 
 
 def test_the_formation_holds_an_elastic_load_level_through_a_gust():
@@ -38,12 +70,12 @@ def test_the_formation_holds_an_elastic_load_level_through_a_gust():
     allocated torque (k_p = 1 N m per radian of the load controller) rights it; at the
     reference attitude a tilt stretches the ropes on one side, which rights it far harder."""
     tilt = {}
-    for choice in ("measured", "reference"):
+    for choice in ("measured", "tilt"):
         result = simulate(ELASTIC_GUST.with_values({"quad_control.tie_attitude": choice}),
                           "qp:backend=daqp")
         assert result.completed
         tilt[choice] = result.summary["load_att_max"]
-    assert tilt["reference"] < 0.2 * tilt["measured"], tilt
+    assert tilt["tilt"] < 0.2 * tilt["measured"], tilt
     assert tilt["measured"] > 0.03  # the gust does tilt a load the formation does not hold
 
 

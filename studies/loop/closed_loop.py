@@ -242,12 +242,14 @@ class ClosedLoop:
         self._rest_lengths = np.full(n, float(self.rest_length))
         self._hang = s.failure_response.uses("hang") and bool(s.failures)
         self._formation = s.formation_attitude()
+        self._measured_yaw = s.tie_attitude() == "tilt"  # the formation's yaw: the load's
         self._realise = (s.failure_response.realise_weight
                          if s.failure_response.uses("realise") and s.rope.model == "elastic"
                          and s.failures else None)  # mu of control.tension, or None: off
         self._bound = s.rope_force_bound()
         self._asked = (self._cmd[0], self._cmd[1])  # the wrench the allocation was asked
         self._tied_load = np.zeros(12)  # the load state (16) places the tie points at
+        self._tied_accel = np.zeros(3)  # and its attitude's acceleration ('tilt')
         self._aimed = self._ref  # the reference the load controller aimed at this sample
         self._measured = s.quad_control.rope_feedforward == "measured"
         self._dt, self._lag = s.simulation.dt, s.allocation.force_lag
@@ -391,7 +393,12 @@ class ClosedLoop:
         measured one: a load that tilts away stretches the ropes on one side and slackens them
         on the other, and that torque, ``sum_i k_i |p_i x d_i|^2`` per radian in series with
         the quad-rotors' position loops, holds it. With the measured attitude the formation
-        turns with the load and only the allocated torque (``k_p`` per radian) does."""
+        turns with the load and only the allocated torque (``k_p`` per radian) does.
+        ``"tilt"`` (the elastic default) aims the roll and pitch but follows the measured yaw:
+        about the vertical the formation's stretch is a stiff spring (the ropes' tangential
+        lean) that the rope dampers, acting along nearly radial ropes, hardly damp, and after
+        a cut it rocked the load by +-0.5 rad; the yaw is then held by the allocated torque,
+        as on ideal ropes."""
         lengths = self._rest_lengths  # ideal ropes: l_i, whatever the force
         if self.compliance > 0.0:
             sizes = np.sqrt(np.einsum("ij,ij->i", forces, forces))
@@ -410,7 +417,15 @@ class ClosedLoop:
             aim, tied = self._aimed, self._tied_load
             tied[:] = load
             tied[3:6], tied[9:12] = aim[3], aim[4]
-            load, rot, v_attitude = tied, rotation(aim[3]), aim[5]
+            if self._measured_yaw:  # 'tilt': the aimed roll and pitch, the measured yaw
+                yaw_accel = v_attitude[2]
+                tied[5], tied[11] = load[5], load[11]
+                v_attitude = self._tied_accel
+                v_attitude[:] = aim[5]
+                v_attitude[2] = yaw_accel
+            else:
+                v_attitude = aim[5]
+            load, rot = tied, rotation(tied[3:6])
         self.generator.step(load, rot, v_position, v_attitude, forces, lengths, self._refs,
                             self._points)
         return self._refs, self._points

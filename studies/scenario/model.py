@@ -95,12 +95,14 @@ class QuadControlSection(Section):
         "load", why="not given: filter the rope vectors of (16) in the load's frame and add "
                     "the load's rigid motion exactly (no lag on the helix); 'world' filters "
                     "the (16) points themselves (lags 2 zeta/w: 0.25 s)")
-    tie_attitude: Literal["auto", "measured", "reference"] = param(
+    tie_attitude: Literal["auto", "measured", "reference", "tilt"] = param(
         "auto", why="not given: the load attitude R of (16)'s tie points R p_i: 'measured' is "
                     "the paper's R(eta); 'reference' R(eta_r), the attitude the load "
                     "controller aims at: the quad-rotors fly the formation of that attitude "
                     "and the elastic ropes' stretch holds the load to it (elastic only); "
-                    "'auto' = 'reference' on elastic ropes, 'measured' on ideal ones")
+                    "'tilt' the aimed roll and pitch with the measured yaw (elastic only: "
+                    "the formation rights the load's tilt but does not spring its yaw); "
+                    "'auto' = 'tilt' on elastic ropes, 'measured' on ideal ones")
     slack_force: float = param(
         1.0, min=0.0, why="not given: (16)'s rope direction blends F_i with its previous "
                           "direction weighted by 1 N, so a rope near slack (whose force "
@@ -315,8 +317,9 @@ class Scenario(Section):
         if self.simulation.duration < self.simulation.dt:
             raise ScenarioError("simulation.duration", self.simulation.duration,
                                 f"is shorter than one sample (dt = {self.simulation.dt})")
-        if self.quad_control.tie_attitude == "reference" and self.rope.model == "ideal":
-            raise ScenarioError("quad_control.tie_attitude", "reference",
+        tie = self.quad_control.tie_attitude
+        if tie in ("reference", "tilt") and self.rope.model == "ideal":
+            raise ScenarioError("quad_control.tie_attitude", tie,
                                 "needs elastic ropes: an ideal rope keeps its quad-rotor l_i "
                                 "from the tie point where the load actually is ('measured')")
         check_run_size(self)
@@ -330,13 +333,18 @@ class Scenario(Section):
             return given
         return 1.0 if self.rope.model == "elastic" else 0.01
 
-    def formation_attitude(self) -> bool:
-        """Whether (16) places the tie points at the load's reference attitude
-        (``quad_control.tie_attitude``, with ``"auto"`` resolved by the rope model)."""
+    def tie_attitude(self) -> str:
+        """``quad_control.tie_attitude`` with ``"auto"`` resolved by the rope model:
+        ``"tilt"`` on elastic ropes, ``"measured"`` on ideal ones."""
         choice = self.quad_control.tie_attitude
         if choice == "auto":
-            return self.rope.model == "elastic"
-        return choice == "reference"
+            return "tilt" if self.rope.model == "elastic" else "measured"
+        return choice
+
+    def formation_attitude(self) -> bool:
+        """Whether (16) places the tie points at (part of) the load's reference attitude
+        (``tie_attitude()`` is ``"reference"`` or ``"tilt"``)."""
+        return self.tie_attitude() != "measured"
 
     @property
     def n(self) -> int:
