@@ -258,13 +258,20 @@ class QuadController:
             adaptive_params[1], gains.kp_attitude, gains.kd_attitude, self.n, self.dt,
             self.N_INPUTS)
         weight = float(model.mass * model.gravity)
-        self._gains = np.stack([gains.kp_position, gains.kd_position, gains.kp_attitude,
-                                gains.kd_attitude])  # rows k_p^xi, k_d^xi, k_p^eta, k_d^eta
         self._max_step = envelope.max_tilt_rate * self.dt
-        # the mixer (22) as a matrix, read off the model's own mixer: w^2 = [u, tau] @ M^T
-        self._mix_t = model.mixer(np.eye(4)[:, 0], np.eye(4)[:, 1:])
         f, a, b = self.attitude_filter, self.adaptive_position, self.adaptive_attitude
-        self._params = np.zeros(qk.PARAMS)  # the compiled sample's numbers (quad_kernels)
+        n = self.n
+        # the compiled sample's numbers and buffers (``step``), the blocks of one work space
+        # (quad_kernels.work_space): one array for the kernel, each block a view of it
+        self._work, self._layout, views = qk.work_space(
+            n, self.N_INPUTS, (a.params.hidden, b.params.hidden))
+        self._params, self._gains = views[qk.B_PARAMS], views[qk.B_GAINS]
+        self._gains[:] = (gains.kp_position, gains.kd_position, gains.kp_attitude,
+                          gains.kd_attitude)  # rows k_p^xi, k_d^xi, k_p^eta, k_d^eta
+        views[qk.B_INERTIA][:] = model.inertia
+        # the mixer (22) as a matrix, read off the model's own mixer: w^2 = [u, tau] @ M^T
+        self._mix_t = views[qk.B_MIX]
+        self._mix_t[:] = model.mixer(np.eye(4)[:, 0], np.eye(4)[:, 1:])
         self._params[:qk.FILTER] = (
             float(model.mass), weight, envelope.min_lift_fraction * weight,
             math.tan(envelope.max_tilt), envelope.max_thrust, self._max_step,
@@ -273,19 +280,22 @@ class QuadController:
             a._alpha, b._alpha, 0.0, float(a.enabled), float(b.enabled),
             envelope.max_position_error)
         self._params[qk.FILTER:] = (f._a00, f._a01, f._a10, f._a11, f._b0, f._b1, f._inv_dt)
-        n = self.n
-        # the compiled sample's buffers (``step``): the rows of quad_kernels.VECTORS, |Phi|,
-        # the trigonometry, the errors (rows: translation, then rotation), the networks' inputs
-        self._vectors = np.zeros((qk.VECTORS, n, 3))
+        # the rows of quad_kernels.VECTORS, |Phi| and the errors (rows: translation, then
+        # rotation) that ``update`` reports
+        self._vectors, self._thrust = views[qk.B_VECTORS], views[qk.B_THRUST]
         self._vectors[qk.TORQUE_SCALE] = 1.0
-        self._thrust = np.zeros(n)
-        self._trig = np.empty((2, n, 3))
-        self._errors = np.empty((2 * n, 6))
+        self._errors = views[qk.B_ERRORS]
         self._e_xi, self._e_eta = self._errors[:n], self._errors[n:]
-        self._inputs_q = np.empty((2, n, self.N_INPUTS))
+        # each adaptive element's weights, rates and forward-pass buffers live in the work
+        # space (their values moved there; the element keeps working on the views)
+        for first, element in ((qk.B_XI, a), (qk.B_XI + qk.CHANNEL, b)):
+            for k, name in enumerate(_CHANNEL_ARRAYS):
+                view = views[first + k]
+                view[...] = getattr(element, name)
+                setattr(element, name, view)
         # the last sample's squared rotor speeds, clipped rotors, and where the thrust
         # envelope acted (``step``'s results)
-        self.rotor_speeds_sq = np.zeros((n, 4))
+        self.rotor_speeds_sq = views[qk.B_SPEEDS]
         self.saturated = np.zeros((n, 4), dtype=np.bool_)
         self.envelope_clamped = np.zeros(n, dtype=np.bool_)
         self._ready = False
@@ -376,15 +386,10 @@ class QuadController:
         GimbalLockError, ModelError
             At a pitch of +-pi/2; when the attitude command is not finite.
         """
-        a, b = self.adaptive_position, self.adaptive_attitude
         f = self.attitude_filter
-        code = qk._control(
-            quads, references, rope_forces, yaw, self._params, self._gains, self.model.inertia,
-            self._mix_t, f._value, f._rate, self.envelope_count, self._trig, self._errors,
-            self._inputs_q, a._inv_scale, a._V, a._W, a._q_bar, a._z, a._s_bar, a._pb_rows,
-            a._rates, b._inv_scale, b._V, b._W, b._q_bar, b._z, b._s_bar, b._pb_rows, b._rates,
-            self._vectors, self._thrust, self.rotor_speeds_sq, self.saturated,
-            self.envelope_clamped)
+        code = qk._control(quads, references, rope_forces, yaw, f._value, f._rate, self._work,
+                           self._layout, self.envelope_count, self.saturated,
+                           self.envelope_clamped)
         if code == qk.GIMBAL:
             raise GimbalLockError("quad_controller.attitude", quads[:, 3:6].copy(),
                                   "pitch at +-pi/2: the Euler-angle model is singular there")
@@ -414,6 +419,9 @@ class QuadController:
             yaw_arr = finite_array("quad_controller.yaw", yaw_arr, (self.n,))
         return (*arrays, yaw_arr)
 
+
+_CHANNEL_ARRAYS = ("_inv_scale", "_V", "_W", "_q_bar", "_z", "_s_bar", "_pb_rows", "_rates")
+"""An ``AdaptiveElement``'s arrays in the order of its channel's blocks (``quad_kernels.C_*``)."""
 
 _INPUT_NAMES = ("position", "attitude", "velocity", "rates", "reference.value",
                 "reference.rate", "reference.acceleration", "rope_forces")

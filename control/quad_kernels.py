@@ -168,18 +168,67 @@ OK, GIMBAL, NOT_FINITE = 0, 1, 2
 
 (MASS, WEIGHT, MIN_LIFT, TAN_TILT, MAX_THRUST, MAX_STEP, TOP, SHARE, XI_ALPHA, ETA_ALPHA,
  RATE_LIMITED, XI_ON, ETA_ON, MAX_ERROR, FILTER) = range(15)
-"""Entries of ``_control``'s ``params``: m_q, m_q g, the envelope's floor, tan(max_tilt),
-max_thrust and command step, w_max^2, 1 / (4 B_o), each channel's sigmoid slope, the flags
-(1.0 or 0.0) of the engaged limits (``QuadController.limit_tilt_rate``) and of each channel,
-the envelope's ``max_position_error``, then the attitude filter's a00, a01, a10, a11, b0, b1,
-1 / dt (7 entries from ``FILTER``)."""
+"""Entries of ``_control``'s ``params`` (its work space's block ``B_PARAMS``): m_q, m_q g,
+the envelope's floor, tan(max_tilt), max_thrust and command step, w_max^2, 1 / (4 B_o), each
+channel's sigmoid slope, the flags (1.0 or 0.0) of the engaged limits
+(``QuadController.limit_tilt_rate``) and of each channel, the envelope's
+``max_position_error``, then the attitude filter's a00, a01, a10, a11, b0, b1, 1 / dt (7
+entries from ``FILTER``)."""
 PARAMS = FILTER + 7
 
 V_A, V, PHI, COMMAND, ETA_R, TORQUE, TORQUE_SCALE, LAST_COMMAND = 0, 2, 4, 5, 6, 9, 10, 11
-"""Rows of ``_control``'s ``vectors`` ``(12, n, 3)``: v_a (translation, rotation), v (the
-same), Phi, eta_cmd, eta_r (value, rate, acceleration), tau_b, the torque scale, and the last
+"""Rows of the ``VECTORS`` block ``(12, n, 3)``: v_a (translation, rotation), v (the same),
+Phi, eta_cmd, eta_r (value, rate, acceleration), tau_b, the torque scale, and the last
 sample's (limited) eta_cmd (state)."""
 VECTORS = 12
+
+(B_PARAMS, B_GAINS, B_INERTIA, B_MIX, B_TRIG, B_ERRORS, B_INPUTS, B_VECTORS, B_THRUST,
+ B_SPEEDS, B_XI) = range(11)
+"""Blocks of ``_control``'s work space ``work``, in order: the ``params`` ``(PARAMS,)``
+named above; the gains ``(4, 3)`` (rows k_p^xi, k_d^xi, k_p^eta, k_d^eta); the model's
+inertia ``(3, 3)`` and mixer ``mix_t`` ``(4, 4)``; the trigonometry ``(2, n, 3)``, the
+errors ``(2n, 6)`` (e_xi then e_eta (24)) and the networks' inputs ``(2, n, n1)`` (scratch);
+the rows of ``VECTORS`` ``(12, n, 3)``, |Phi| ``(n,)`` and the squared rotor speeds
+``(n, 4)`` (outputs); then from ``B_XI`` the translation channel's ``CHANNEL`` blocks, and
+the rotation channel's after them."""
+(C_SCALE, C_V, C_W, C_Q_BAR, C_Z, C_S_BAR, C_PB, C_RATES) = range(8)
+"""A channel's blocks, from its first (``AdaptiveElement``'s arrays): 1 / input scale
+``(n1,)``, V ``(n, n1 + 1, n2)``, W ``(n, n2 + 1, 3)``, q_bar ``(n, n1 + 1)``, z ``(n, 1,
+n2)``, sigma_bar ``(n, n2 + 1)``, P B ``(n, 6, 3)`` and the rates ``(5, n)``."""
+CHANNEL = 8
+BLOCKS = B_XI + 2 * CHANNEL
+
+
+def work_shapes(n: int, n1: int, hidden: tuple[int, int]) -> list[tuple[int, ...]]:
+    """The shapes of ``_control``'s ``BLOCKS`` blocks for ``n`` quad-rotors, ``n1`` network
+    inputs and each channel's hidden units ``hidden`` ``(n2_xi, n2_eta)``."""
+    shapes: list[tuple[int, ...]] = [(PARAMS,), (4, 3), (3, 3), (4, 4), (2, n, 3), (2 * n, 6),
+                                     (2, n, n1), (VECTORS, n, 3), (n,), (n, 4)]
+    for n2 in hidden:
+        shapes += [(n1,), (n, n1 + 1, n2), (n, n2 + 1, 3), (n, n1 + 1), (n, 1, n2),
+                   (n, n2 + 1), (n, 6, 3), (5, n)]
+    return shapes
+
+
+def work_space(n: int, n1: int, hidden: tuple[int, int]
+               ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """``_control``'s work space: ``(work, layout, views)``, ``work`` one zeroed float
+    buffer, ``layout`` its int64 ``(BLOCKS + 1 + 3,)`` block offsets then ``(n1, n2_xi,
+    n2_eta)``, and ``views`` each block's C-ordered view of ``work`` in its shape."""
+    shapes = work_shapes(n, n1, hidden)
+    sizes = [math.prod(shape) for shape in shapes]
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    work = np.zeros(int(offsets[-1]))
+    layout = np.concatenate([offsets, [n1, *hidden]]).astype(np.int64)
+    views = [work[a:b].reshape(shape)
+             for a, b, shape in zip(offsets[:-1], offsets[1:], shapes, strict=True)]
+    return work, layout, views
+
+
+@njit(cache=True)
+def _block(work, layout, k):
+    """Block ``k`` of the work space ``work``, flat."""
+    return work[layout[k]:layout[k + 1]]
 
 
 @njit(cache=True)
@@ -200,24 +249,49 @@ def _channel_output(enabled, q, inv_scale, V, W, alpha, q_bar, z, s_bar, v_hat, 
 
 
 @njit(cache=True)
-def _control(quads, refs, force, yaw, params, gains, inertia, mix_t, filter_value,
-             filter_rate, envelope_count, trig, errors, q, xi_scale, xi_V, xi_W, xi_q_bar,
-             xi_z, xi_s_bar, xi_pb, xi_rates, eta_scale, eta_V, eta_W, eta_q_bar, eta_z,
-             eta_s_bar, eta_pb, eta_rates, vectors, thrust, speeds, saturated, clamped):
+def _control(quads, refs, force, yaw, filter_value, filter_rate, work, layout, envelope_count,
+             saturated, clamped):
     """One sample of ``QuadController`` (23)-(32) for ``n`` quad-rotors, into the buffers.
 
     Inputs: ``quads`` ``(n, 12)`` rows ``[xi, eta, xi_dot, eta_dot]``; ``refs`` ``(3, n, 3)``
     the filtered position references (value, rate, acceleration); ``force`` ``(n, 3)`` the
-    rope forces F_i on the load; ``yaw`` ``(n,)`` psi_r; ``params`` ``(PARAMS,)`` as named
-    above; ``gains`` ``(4, 3)`` rows k_p^xi, k_d^xi, k_p^eta, k_d^eta; the model's
-    ``inertia`` and mixer ``mix_t``. State updated in place: the attitude filter's
-    ``filter_value``, ``filter_rate`` ``(n, 3)``, ``envelope_count``, both channels' weights
-    and ``vectors[LAST_COMMAND]``. Outputs: the rows of ``vectors`` (above), ``thrust``
-    ``(n,)``, the mixer's ``speeds``, ``saturated`` ``(n, 4)`` and the envelope's ``clamped``
-    ``(n,)``. Scratch: ``trig`` ``(2, n, 3)``, ``errors`` ``(2n, 6)`` (e_xi then e_eta (24))
-    and the networks' inputs ``q`` ``(2, n, 6)``. Returns ``OK``, ``GIMBAL`` or
+    rope forces F_i on the load; ``yaw`` ``(n,)`` psi_r. ``work`` the controller's numbers
+    and buffers as the blocks ``B_*`` (above) at ``layout``'s offsets (``work_space``).
+    State updated in place: the attitude filter's ``filter_value``, ``filter_rate``
+    ``(n, 3)``, ``envelope_count``, both channels' weights and ``vectors[LAST_COMMAND]``.
+    Outputs: the blocks' vectors, |Phi| and squared rotor speeds, the mixer's ``saturated``
+    ``(n, 4)`` and the envelope's ``clamped`` ``(n,)``. Returns ``OK``, ``GIMBAL`` or
     ``NOT_FINITE``."""
     n = quads.shape[0]
+    n1, dims = layout[BLOCKS + 1], layout[BLOCKS + 2:]
+    params = _block(work, layout, B_PARAMS)
+    gains = _block(work, layout, B_GAINS).reshape((4, 3))
+    inertia = _block(work, layout, B_INERTIA).reshape((3, 3))
+    mix_t = _block(work, layout, B_MIX).reshape((4, 4))
+    trig = _block(work, layout, B_TRIG).reshape((2, n, 3))
+    errors = _block(work, layout, B_ERRORS).reshape((2 * n, 6))
+    q = _block(work, layout, B_INPUTS).reshape((2, n, n1))
+    vectors = _block(work, layout, B_VECTORS).reshape((VECTORS, n, 3))
+    thrust = _block(work, layout, B_THRUST)
+    speeds = _block(work, layout, B_SPEEDS).reshape((n, 4))
+    c, n2 = B_XI, dims[0]
+    xi_scale = _block(work, layout, c + C_SCALE)
+    xi_V = _block(work, layout, c + C_V).reshape((n, n1 + 1, n2))
+    xi_W = _block(work, layout, c + C_W).reshape((n, n2 + 1, 3))
+    xi_q_bar = _block(work, layout, c + C_Q_BAR).reshape((n, n1 + 1))
+    xi_z = _block(work, layout, c + C_Z).reshape((n, 1, n2))
+    xi_s_bar = _block(work, layout, c + C_S_BAR).reshape((n, n2 + 1))
+    xi_pb = _block(work, layout, c + C_PB).reshape((n, 6, 3))
+    xi_rates = _block(work, layout, c + C_RATES).reshape((5, n))
+    c, n2 = B_XI + CHANNEL, dims[1]
+    eta_scale = _block(work, layout, c + C_SCALE)
+    eta_V = _block(work, layout, c + C_V).reshape((n, n1 + 1, n2))
+    eta_W = _block(work, layout, c + C_W).reshape((n, n2 + 1, 3))
+    eta_q_bar = _block(work, layout, c + C_Q_BAR).reshape((n, n1 + 1))
+    eta_z = _block(work, layout, c + C_Z).reshape((n, 1, n2))
+    eta_s_bar = _block(work, layout, c + C_S_BAR).reshape((n, n2 + 1))
+    eta_pb = _block(work, layout, c + C_PB).reshape((n, 6, 3))
+    eta_rates = _block(work, layout, c + C_RATES).reshape((5, n))
     xi, eta = quads[:, 0:3], quads[:, 3:6]
     xi_dot, eta_dot = quads[:, 6:9], quads[:, 9:12]
     if not _trigonometry(eta, yaw, trig):
