@@ -351,6 +351,27 @@ def test_disabled_adaptation_gives_exactly_zero_and_pairs_select_channels():
     assert np.abs(cmd.adaptive_output[:, 3:]).max() > 0.0
 
 
+def test_the_adaptive_elements_are_the_networks_the_controller_flies():
+    """Weights set on a channel's element give the controller's next adaptive output (the
+    outputs come from the weights as they are, then both channels learn), and what the
+    controller learns is what the element holds."""
+    ctl, args, _ = one_sample()
+    n, rows = ctl.n, POSITION_ADAPTIVE.hidden + 1
+    bias = np.array([0.3, -0.2, 0.5])
+    w_xi = np.zeros((n, rows, 3))
+    w_xi[:, 0] = bias  # sigma_bar's first entry is 1: v_a is the bias row
+    ctl.adaptive_position.set_weights(W=w_xi)
+    ctl.adaptive_attitude.set_weights(W=np.zeros((n, ATTITUDE_ADAPTIVE.hidden + 1, 3)))
+    cmd = ctl.update(*args)
+    np.testing.assert_array_equal(cmd.adaptive_output[:, :3], np.tile(bias, (n, 1)))
+    np.testing.assert_array_equal(cmd.adaptive_output[:, 3:], 0.0)
+    learnt = ctl.adaptive_position.W
+    assert not np.array_equal(learnt, w_xi)  # one step of (38)
+    np.testing.assert_array_equal(learnt, ctl.output_weights[0])
+    ctl.adaptive_position.reset()
+    np.testing.assert_array_equal(ctl.output_weights[0], 0.0)  # W starts at zero
+
+
 def test_bad_input_raises_naming_the_field():
     ctl, (pos, att, vel, rates, ref, force, yaw), _ = one_sample(n=2)
     bad = force.copy()
