@@ -213,22 +213,28 @@ def work_shapes(n: int, n1: int, hidden: tuple[int, int]) -> list[tuple[int, ...
 def work_space(n: int, n1: int, hidden: tuple[int, int]
                ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
     """``_control``'s work space: ``(work, layout, views)``, ``work`` one zeroed float
-    buffer, ``layout`` its int64 ``(BLOCKS + 1 + 3,)`` block offsets then ``(n1, n2_xi,
-    n2_eta)``, and ``views`` each block's C-ordered view of ``work`` in its shape."""
+    buffer, ``layout`` ``(BLOCKS, 4)`` int64 rows ``(offset, d0, d1, d2)`` of its blocks
+    (the shape padded with ones in front), and ``views`` each block's C-ordered view of
+    ``work`` in its shape."""
     shapes = work_shapes(n, n1, hidden)
-    sizes = [math.prod(shape) for shape in shapes]
-    offsets = np.concatenate([[0], np.cumsum(sizes)])
-    work = np.zeros(int(offsets[-1]))
-    layout = np.concatenate([offsets, [n1, *hidden]]).astype(np.int64)
-    views = [work[a:b].reshape(shape)
-             for a, b, shape in zip(offsets[:-1], offsets[1:], shapes, strict=True)]
+    layout = np.ones((BLOCKS, 4), dtype=np.int64)
+    offset = 0
+    for k, shape in enumerate(shapes):
+        layout[k, 0] = offset
+        layout[k, 4 - len(shape):] = shape
+        offset += math.prod(shape)
+    work = np.zeros(offset)
+    views = [work[row[0]:row[0] + math.prod(shape)].reshape(shape)
+             for row, shape in zip(layout, shapes, strict=True)]
     return work, layout, views
 
 
 @njit(cache=True)
-def _block(work, layout, k):
-    """Block ``k`` of the work space ``work``, flat."""
-    return work[layout[k]:layout[k + 1]]
+def _view(work, row):
+    """The block of ``work`` at layout row ``row`` as a 3-D view ``(d0, d1, d2)`` (index it
+    with ``[0]`` or ``[0, 0]`` for the blocks of fewer dimensions): one compiled reshape for
+    every block (the row is an array, so no specialisation per block or shape)."""
+    return work[row[0]:row[0] + row[1] * row[2] * row[3]].reshape((row[1], row[2], row[3]))
 
 
 @njit(cache=True)
@@ -256,42 +262,28 @@ def _control(quads, refs, force, yaw, filter_value, filter_rate, work, layout, e
     Inputs: ``quads`` ``(n, 12)`` rows ``[xi, eta, xi_dot, eta_dot]``; ``refs`` ``(3, n, 3)``
     the filtered position references (value, rate, acceleration); ``force`` ``(n, 3)`` the
     rope forces F_i on the load; ``yaw`` ``(n,)`` psi_r. ``work`` the controller's numbers
-    and buffers as the blocks ``B_*`` (above) at ``layout``'s offsets (``work_space``).
+    and buffers as the blocks ``B_*`` (above) where ``layout`` puts them (``work_space``).
     State updated in place: the attitude filter's ``filter_value``, ``filter_rate``
     ``(n, 3)``, ``envelope_count``, both channels' weights and ``vectors[LAST_COMMAND]``.
     Outputs: the blocks' vectors, |Phi| and squared rotor speeds, the mixer's ``saturated``
     ``(n, 4)`` and the envelope's ``clamped`` ``(n,)``. Returns ``OK``, ``GIMBAL`` or
     ``NOT_FINITE``."""
     n = quads.shape[0]
-    n1, dims = layout[BLOCKS + 1], layout[BLOCKS + 2:]
-    params = _block(work, layout, B_PARAMS)
-    gains = _block(work, layout, B_GAINS).reshape((4, 3))
-    inertia = _block(work, layout, B_INERTIA).reshape((3, 3))
-    mix_t = _block(work, layout, B_MIX).reshape((4, 4))
-    trig = _block(work, layout, B_TRIG).reshape((2, n, 3))
-    errors = _block(work, layout, B_ERRORS).reshape((2 * n, 6))
-    q = _block(work, layout, B_INPUTS).reshape((2, n, n1))
-    vectors = _block(work, layout, B_VECTORS).reshape((VECTORS, n, 3))
-    thrust = _block(work, layout, B_THRUST)
-    speeds = _block(work, layout, B_SPEEDS).reshape((n, 4))
-    c, n2 = B_XI, dims[0]
-    xi_scale = _block(work, layout, c + C_SCALE)
-    xi_V = _block(work, layout, c + C_V).reshape((n, n1 + 1, n2))
-    xi_W = _block(work, layout, c + C_W).reshape((n, n2 + 1, 3))
-    xi_q_bar = _block(work, layout, c + C_Q_BAR).reshape((n, n1 + 1))
-    xi_z = _block(work, layout, c + C_Z).reshape((n, 1, n2))
-    xi_s_bar = _block(work, layout, c + C_S_BAR).reshape((n, n2 + 1))
-    xi_pb = _block(work, layout, c + C_PB).reshape((n, 6, 3))
-    xi_rates = _block(work, layout, c + C_RATES).reshape((5, n))
-    c, n2 = B_XI + CHANNEL, dims[1]
-    eta_scale = _block(work, layout, c + C_SCALE)
-    eta_V = _block(work, layout, c + C_V).reshape((n, n1 + 1, n2))
-    eta_W = _block(work, layout, c + C_W).reshape((n, n2 + 1, 3))
-    eta_q_bar = _block(work, layout, c + C_Q_BAR).reshape((n, n1 + 1))
-    eta_z = _block(work, layout, c + C_Z).reshape((n, 1, n2))
-    eta_s_bar = _block(work, layout, c + C_S_BAR).reshape((n, n2 + 1))
-    eta_pb = _block(work, layout, c + C_PB).reshape((n, 6, 3))
-    eta_rates = _block(work, layout, c + C_RATES).reshape((5, n))
+    params, thrust = _view(work, layout[B_PARAMS])[0, 0], _view(work, layout[B_THRUST])[0, 0]
+    gains, inertia = _view(work, layout[B_GAINS])[0], _view(work, layout[B_INERTIA])[0]
+    mix_t, errors = _view(work, layout[B_MIX])[0], _view(work, layout[B_ERRORS])[0]
+    speeds, trig = _view(work, layout[B_SPEEDS])[0], _view(work, layout[B_TRIG])
+    q, vectors = _view(work, layout[B_INPUTS]), _view(work, layout[B_VECTORS])
+    c = B_XI
+    xi_scale, xi_V = _view(work, layout[c + C_SCALE])[0, 0], _view(work, layout[c + C_V])
+    xi_W, xi_q_bar = _view(work, layout[c + C_W]), _view(work, layout[c + C_Q_BAR])[0]
+    xi_z, xi_s_bar = _view(work, layout[c + C_Z]), _view(work, layout[c + C_S_BAR])[0]
+    xi_pb, xi_rates = _view(work, layout[c + C_PB]), _view(work, layout[c + C_RATES])[0]
+    c = B_XI + CHANNEL
+    eta_scale, eta_V = _view(work, layout[c + C_SCALE])[0, 0], _view(work, layout[c + C_V])
+    eta_W, eta_q_bar = _view(work, layout[c + C_W]), _view(work, layout[c + C_Q_BAR])[0]
+    eta_z, eta_s_bar = _view(work, layout[c + C_Z]), _view(work, layout[c + C_S_BAR])[0]
+    eta_pb, eta_rates = _view(work, layout[c + C_PB]), _view(work, layout[c + C_RATES])[0]
     xi, eta = quads[:, 0:3], quads[:, 3:6]
     xi_dot, eta_dot = quads[:, 6:9], quads[:, 9:12]
     if not _trigonometry(eta, yaw, trig):
