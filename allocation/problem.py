@@ -9,6 +9,7 @@ such that
     |F_i| <= max_force_i (optional),  F_i = 0 for inactive ropes
     |F_ih| <= tan(carrier_tilt) (carrier_lift + F_iz)  (optional: the carrier cone)
     minimising sum_i |F_i|  (+ tie_break / 2 sum_i |F_i|^2)          (14)-(15)
+                (+ lie_weight / 2 sum_i |F_i - (u_i . F_i) u_i|^2)  (optional: the ropes' lie)
 
 The optional ``tie_break`` (1/N, default 0: the paper's program verbatim) adds a small
 strictly convex term. It matters because (14) is DEGENERATE for symmetric layouts: with the
@@ -18,7 +19,17 @@ changes (in the closed loop a rope goes slack within seconds). The tie-break pic
 balanced point of that segment and changes (14) by a second-order amount elsewhere.
 
 (12) says the line through the tie point along ``F_i`` misses the sphere of radius ``r``
-centred ``r_o`` above the load's centre of mass (world vertical). The problem is data: it
+centred ``r_o`` above the load's centre of mass (world vertical).
+
+The optional LIE term (``lying`` ``u_i``, unit vectors, with ``lie_weight`` 1/N) prices the
+part of each force ACROSS the direction its rope lies along now. Not in the paper: on elastic
+ropes a force is realised by the quad-rotor placing its rope, and turning a rope's force by
+1 N across a 6 N pull moves its quad-rotor 3 m at 20 m, while changing its size by 1 N moves
+it 1 cm at 100 N/m; the term lets the allocation prefer the sizes. It is convex, changes
+nothing when the ropes already lie along the answer, and only the exact program minimises it
+(the prioritised wrench's stages, ``pinv`` and ``socp:backend=cvxpy`` ignore it).
+
+The problem is data: it
 validates itself on construction, precomputes what every allocator needs, and measures any
 candidate's objective and violations. Allocators (``allocation.base``) solve it.
 """
@@ -48,6 +59,19 @@ from .violations import Violations, _max0, batch_violations
 
 E3 = np.array([0.0, 0.0, 1.0])
 _EYE = np.eye(3)
+
+
+def _directions(value: object, n: int) -> np.ndarray:
+    """``lying`` as read-only unit rows ``(n, 3)`` (``AllocationError`` naming the field)."""
+    arr = _array("lying", value, 2)
+    if arr.shape != (n, 3):
+        raise AllocationError("lying", value, f"has shape {arr.shape}, expected ({n}, 3)")
+    norms = np.sqrt(np.einsum("ij,ij->i", arr, arr))
+    if np.any(norms <= SLACK_FORCE):
+        raise AllocationError("lying", value, "has a zero row (a rope needs a direction)")
+    out = arr / norms[:, None]
+    out.setflags(write=False)
+    return out
 SLACK_FORCE = 1e-9
 """Newtons under which a rope counts as slack where a direction is needed."""
 
@@ -89,6 +113,11 @@ class AllocationProblem:
         after a cut rope). A hard constraint like (12), kept by the prioritised wrench.
     carrier_lift : float
         ``m_q g`` (N, ``>= 0``) of the carrier cone: each quad-rotor's weight.
+    lying : None or (n, 3)
+        Optional directions the ropes lie along now (from the tie point to the quad-rotor;
+        any nonzero length, normalised here) for the lie term of the module docstring.
+    lie_weight : float
+        Weight (1/N, ``>= 0``) of the lie term; 0 (default) or ``lying`` None: no term.
     """
 
     tie_points: np.ndarray
@@ -103,6 +132,8 @@ class AllocationProblem:
     priority: str = "exact"
     carrier_tilt: float | None = None
     carrier_lift: float = 0.0
+    lying: np.ndarray | None = None
+    lie_weight: float = 0.0
     # derived on construction
     arms: np.ndarray = field(init=False, repr=False)
     """``R p_i`` ``(n, 3)``: world-frame lever arms of the tie points."""
@@ -164,6 +195,12 @@ class AllocationProblem:
         if lift < 0:
             raise AllocationError("carrier_lift", self.carrier_lift, "must be >= 0 N")
         object.__setattr__(self, "carrier_lift", lift)
+        lie_weight = _scalar("lie_weight", self.lie_weight)
+        if lie_weight < 0:
+            raise AllocationError("lie_weight", self.lie_weight, "must be >= 0")
+        object.__setattr__(self, "lie_weight", lie_weight)
+        if self.lying is not None:
+            object.__setattr__(self, "lying", _directions(self.lying, n))
 
         arms = pts @ rot.T
         axes = arms - r_o * E3
@@ -189,9 +226,11 @@ class AllocationProblem:
 
     # -- the update path of a closed loop ---------------------------------------------------
     def updated(self, rotation: np.ndarray, force: np.ndarray, torque: np.ndarray,
-                active: np.ndarray | None = None) -> AllocationProblem:
+                active: np.ndarray | None = None,
+                lying: np.ndarray | None = None) -> AllocationProblem:
         """This problem for another load ``rotation`` ``(3, 3)``, wrench ``force``, ``torque``
-        ``(3,)`` and ``active`` mask ``(n,)`` (``None``: every rope), checking only these.
+        ``(3,)``, ``active`` mask ``(n,)`` (``None``: every rope) and, when given, the
+        ropes' ``lying`` directions ``(n, 3)`` (else this problem's), checking only these.
 
         The rest (tie points, sphere, bounds, tie-break) was validated when this problem was
         built and is shared. Raises ``AllocationError`` on a bad argument; a rotation that
@@ -243,6 +282,8 @@ class AllocationProblem:
                       axes=rows[5 + n:], axis_norms=norms, cone_slack=flat[6 + n:],
                       wrench=flat[:6], mask=mask, active=None if active is None else mask,
                       defect=None)
+        if lying is not None:
+            fields["lying"] = _directions(lying, n)
         if code >= _ILL_POSED:
             bad = code - _ILL_POSED
             fields["defect"] = (
@@ -283,10 +324,26 @@ class AllocationProblem:
         return float(np.sqrt(np.einsum("ij,ij->i", forces, forces)).sum())
 
     def cost(self, forces: np.ndarray) -> float:
-        """What the exact program minimises: (14) plus ``tie_break / 2 sum |F_i|^2``."""
+        """What the exact program minimises: (14) plus ``tie_break / 2 sum |F_i|^2`` plus the
+        lie term when there is one."""
         forces = self._forces(forces)
         sq = np.einsum("ij,ij->i", forces, forces)
-        return float(np.sqrt(sq).sum() + 0.5 * self.tie_break * sq.sum())
+        value = float(np.sqrt(sq).sum() + 0.5 * self.tie_break * sq.sum())
+        blocks = self.lie_blocks()
+        if blocks is not None:
+            value += 0.5 * float(np.einsum("ki,kij,kj->", forces, blocks, forces))
+        return value
+
+    def lie_blocks(self) -> np.ndarray | None:
+        """The lie term's Hessian blocks ``lie_weight (I - u_i u_i^T)`` ``(n, 3, 3)`` (the
+        term is ``1/2 sum_i F_i^T B_i F_i``), zero for ropes out of service; ``None`` when
+        the problem has no lie term."""
+        if self.lying is None or self.lie_weight == 0.0:
+            return None
+        u = self.lying
+        blocks = self.lie_weight * (_EYE[None] - np.einsum("ki,kj->kij", u, u))
+        blocks[~self.mask] = 0.0
+        return blocks
 
     def residual(self, forces: np.ndarray) -> np.ndarray:
         """``(sum F_i - f, sum (R p_i) x F_i - tau)`` ``(6,)`` of (10)."""

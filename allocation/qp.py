@@ -218,8 +218,8 @@ class QPAllocator(Allocator):
                       problem.mask, self._weights(problem.n))
 
     def _solve(self, problem: AllocationProblem) -> Outcome:
-        if self.rates.applies(self._previous, problem.n):  # allocation.rates
-            from .qp_rates import solve_with_rates
+        if self.rates.applies(self._previous, problem.n) or problem.lie_blocks() is not None:
+            from .qp_rates import solve_with_rates  # allocation.rates, or the ropes' lie
 
             return solve_with_rates(self, problem)
         return self._backend.solve(self.data(problem), self._previous)

@@ -8,6 +8,8 @@ where ``M_ij`` are the inward normals of the polyhedral cone of ``faces`` rays o
 cone of half-angle ``max_turn`` around ``e_i = P_i / |P_i|`` (``cones.polyhedral_faces``).
 Both are INNER approximations, like the qp's own cone and cap. The samples with rate limits
 go through qpsolvers with the allocator's solver; the others keep the in-place backends.
+So do the samples whose problem has a lie term (``AllocationProblem.lie_blocks``: its
+``B_i`` blocks join the Hessian; with or without rate limits).
 """
 
 from __future__ import annotations
@@ -79,24 +81,36 @@ def rate_rows(rates: RateLimits, previous: np.ndarray, mask: np.ndarray, faces: 
 
 def solve_with_rates(allocator: QPAllocator, problem: AllocationProblem) -> Outcome:
     """The qp program of ``problem`` with the allocator's rate limits against its previous
-    answer, by qpsolvers with the allocator's solver."""
+    answer (when it has one) and the problem's lie term (when it has one), by qpsolvers with
+    the allocator's solver."""
     settings, rates, previous = allocator.settings, allocator.rates, allocator.previous
     data = allocator.data(problem)
     act = np.flatnonzero(problem.mask)
     k, n = act.size, problem.n
     scale = max(1.0, float(np.abs(problem.force).max()))
     g_cone, h_cone = polyhedral_rows(data, act, scale)
-    g_rate, h_rate = rate_rows(rates, previous, problem.mask, settings.faces, scale)
     weights = np.repeat(data.weights[act], 3)
     # the cost over scale^2, in y = F / scale: sum w |y|^2 + rate_weight / 2 |y - P / scale|^2
-    hessian = np.diag(2.0 * weights + rates.rate_weight)
-    linear = -rates.rate_weight * (previous[act].ravel() / scale)
+    # (+ 1/2 y^T B y, the lie term)
+    if rates.applies(previous, n):
+        g_rate, h_rate = rate_rows(rates, previous, problem.mask, settings.faces, scale)
+        hessian = np.diag(2.0 * weights + rates.rate_weight)
+        linear = -rates.rate_weight * (previous[act].ravel() / scale)
+    else:
+        g_rate, h_rate = np.zeros((0, 3 * k)), np.zeros(0)
+        hessian, linear = np.diag(2.0 * weights), np.zeros(3 * k)
+    lie = problem.lie_blocks()
+    if lie is not None:
+        for pos, j in enumerate(act):
+            hessian[3 * pos:3 * pos + 3, 3 * pos:3 * pos + 3] += lie[j]
     qp = qpsolvers.Problem(P=hessian, q=linear, G=np.vstack([g_cone, g_rate]),
                            h=np.concatenate([h_cone, h_rate]),
                            A=equality_blocks(problem.arms[act]).reshape(6, 3 * k),
                            b=problem.wrench / scale)
-    outcome = solve_ropes(qp, settings, act, n, scale, (previous[act] / scale).ravel(),
-                          "rate-limited qp")
+    start = None if previous is None or previous.shape != (n, 3) else \
+        (previous[act] / scale).ravel()
+    what = "rate-limited qp" if rates.applies(previous, n) else "qp with the ropes' lie"
+    outcome = solve_ropes(qp, settings, act, n, scale, start, what)
     if outcome.forces is None:
         return outcome
     return replace(outcome, cost=data.cost(outcome.forces))

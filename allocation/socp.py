@@ -300,7 +300,7 @@ class SOCPAllocator(Allocator):
         data = sample_data(problem, rows, penalty)
         answer: BackendAnswer
         rated = self.rates.applies(self._previous, problem.n)
-        if rated:
+        if rated:  # (the ropes' lie, when the problem has one, is in both programs)
             answer = solve_with_rates(sample_data(problem, rows), self.rates, self._previous,
                                       problem.mask, self.config.tolerance,
                                       self.config.max_iterations)

@@ -15,6 +15,8 @@ convex-concave passes, ``SampleData.penalty`` set) ``x = (t, sigma_1, ..., sigma
                                           (the carrier cone, when the problem has one)]
     objective          q = (1, [p,] 0)    sum_i t_i [+ p sum_i sigma_i]               (14)
                        P = diag(0, w I)   + w/2 sum_i |F_i|^2 (the problem's tie-break)
+                       [+ blocks B_i]     + 1/2 sum_i F_i^T B_i F_i (the ropes' lie, when
+                                          the problem has one: a 3 x 3 block per rope)
 
 The sparsity pattern depends only on ``n``: inactive ropes zero their coefficients (and
 get vacuous rows, see ``socp_data.SampleData``), unbounded ropes get the vacuous row
@@ -241,6 +243,26 @@ class _Layout:
         diag[self.f0:] = weight
         return diag
 
+    def lie_pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(indices, indptr)`` of the upper triangle of ``P`` with each rope's 3 x 3 block
+        (the lie term): the diagonal on the other columns, then per force column ``c`` of
+        rope ``i`` the rows ``f0 + 3 i .. c``."""
+        indices, indptr = list(range(self.f0)), list(range(self.f0 + 1))
+        for i in range(self.n):
+            for c in range(3):
+                indices.extend(self.f0 + 3 * i + r for r in range(c + 1))
+                indptr.append(len(indices))
+        return np.array(indices), np.array(indptr)
+
+    def lie_values(self, weight: float, lie: np.ndarray) -> np.ndarray:
+        """``P``'s nonzeros in ``lie_pattern`` order: ``weight I + lie_i`` on rope i's block."""
+        blocks = lie + weight * np.eye(3)[None]
+        out = [np.zeros(self.f0)]
+        for i in range(self.n):
+            for c in range(3):
+                out.append(blocks[i, :c + 1, c])
+        return np.concatenate(out)
+
     def matrix(self, nzval: np.ndarray) -> sp.csc_matrix:
         return sp.csc_matrix((nzval, self.indices, self.indptr), shape=(self.m, self.width))
 
@@ -292,17 +314,24 @@ class ClarabelBackend:
         if self._n != n:
             self._spaces = {}
             self._n = n
-        kind = (slacks, data.carrier is not None)
+        lie = data.lie is not None
+        kind = (slacks, data.carrier is not None, lie)
         space = self._spaces.get(kind)
         if space is None:
-            space = self._spaces[kind] = _Workspace(_Layout(n, *kind))
+            space = self._spaces[kind] = _Workspace(_Layout(n, *kind[:2]))
         layout = space.layout
         nzval, b = layout.fill(data)
         if space.solver is None:
             # P keeps its diagonal pattern on the F columns even when the tie-break is 0
+            # (with the lie term: each rope's 3 x 3 block, its upper triangle)
             width = layout.width
-            p = sp.csc_matrix((layout.quadratic(data.quadratic), np.arange(width),
-                               np.arange(width + 1)), shape=(width, width))
+            if lie:
+                indices, indptr = layout.lie_pattern()
+                p = sp.csc_matrix((layout.lie_values(data.quadratic, data.lie), indices,
+                                   indptr), shape=(width, width))
+            else:
+                p = sp.csc_matrix((layout.quadratic(data.quadratic), np.arange(width),
+                                   np.arange(width + 1)), shape=(width, width))
             space.solver = clarabel.DefaultSolver(p, layout.objective(data.penalty).copy(),
                                                   layout.matrix(nzval), b, layout.cones,
                                                   self.settings())
@@ -314,7 +343,9 @@ class ClarabelBackend:
         else:
             # lists: Clarabel reads them faster than numpy arrays (measured, n = 4)
             update: dict[str, object] = {"A": nzval.tolist(), "b": b.tolist()}
-            if data.quadratic != space.quadratic:
+            if lie:  # the ropes' lie changes every sample
+                update["P"] = layout.lie_values(data.quadratic, data.lie)
+            elif data.quadratic != space.quadratic:
                 update["P"] = layout.quadratic(data.quadratic)
                 space.quadratic = data.quadratic
             if slacks and data.penalty != space.penalty:

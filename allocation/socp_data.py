@@ -116,7 +116,9 @@ class SampleData:
       weight of ``sum sigma_i`` (each rope's slack on its cone, module docstring), per N of
       slack in N of objective;
     - ``carrier``: ``None``, or ``(tan(carrier_tilt), carrier_lift / scale)`` of the problem's
-      carrier cone, one more SOC(3) per rope: ``(slope (lift + y_iz), y_ix, y_iy)``.
+      carrier cone, one more SOC(3) per rope: ``(slope (lift + y_iz), y_ix, y_iy)``;
+    - ``lie``: ``None``, or the problem's lie blocks times ``scale`` ``(n, 3, 3)``
+      (``AllocationProblem.lie_blocks``): ``1/2 sum_i y_i^T lie_i y_i`` in the objective.
     """
 
     arms: np.ndarray
@@ -130,6 +132,7 @@ class SampleData:
     quadratic: float = 0.0
     penalty: float | None = None
     carrier: tuple[float, float] | None = None
+    lie: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -148,6 +151,7 @@ def sample_data(problem: AllocationProblem, rows: ConeRows,
     scale = scaled_sample(problem.force, problem.wrench, problem.mask, problem.bounds,
                           rows.gains, rows.offsets, wrench, columns, upward, gain, value,
                           gains, offsets)  # compiled: allocation.socp_kernels
+    lie = problem.lie_blocks()
     return SampleData(
         arms=problem.arms,
         columns=columns,
@@ -161,6 +165,7 @@ def sample_data(problem: AllocationProblem, rows: ConeRows,
         penalty=penalty,
         carrier=(None if problem.carrier_tilt is None
                  else (problem.carrier_slope, problem.carrier_lift / scale)),
+        lie=None if lie is None else lie * scale,
     )
 
 

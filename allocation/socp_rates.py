@@ -97,7 +97,12 @@ def solve_with_rates(data: SampleData, rates: RateLimits, previous: np.ndarray,
         setattr(settings, key, value)
     settings.presolve_enable = True
     settings.equilibrate_enable = True
-    solver = clarabel.DefaultSolver(sp.diags(diag, format="csc"), q,
+    hessian = sp.diags(diag, format="csc")
+    if data.lie is not None:  # the ropes' lie (AllocationProblem.lie_blocks), scaled
+        hessian = hessian + sp.block_diag([sp.csc_matrix((k, k))]
+                                          + [sp.csc_matrix(b) for b in data.lie[act]],
+                                          format="csc")
+    solver = clarabel.DefaultSolver(sp.triu(hessian, format="csc"), q,
                                     sp.csc_matrix(np.vstack(rows)), np.concatenate(rhs),
                                     cones, settings)
     sol = solver.solve()

@@ -65,6 +65,9 @@ class RopeProgram:
         self.eps = smoothing
         self.eps2 = smoothing * smoothing
         self.tie_break = problem.tie_break
+        blocks = problem.lie_blocks()
+        self.lie = None if blocks is None else np.ascontiguousarray(blocks[act])
+        """The lie term's blocks ``(k, 3, 3)`` of the ropes in service, or ``None``."""
         self.full_matrix = equality_blocks(problem.arms if layout.full else problem.arms[act]
                                            ).reshape(EQUALITY_ROWS, 3 * k)
         """``A`` ``(6, 3k)`` of (10)."""
@@ -156,6 +159,9 @@ class RopeProgram:
             if self.rate_weight:
                 step = forces - self.rates.previous
                 value += 0.5 * self.rate_weight * float((step * step).sum())
+        if self.lie is not None:  # the ropes' lie (AllocationProblem)
+            forces = x.reshape(self.k, 3)
+            value += 0.5 * float(np.einsum("ki,kij,kj->", forces, self.lie, forces))
         return value
 
     def gradient(self, y: np.ndarray, grad: np.ndarray, jacobian: np.ndarray) -> None:
@@ -168,6 +174,9 @@ class RopeProgram:
             if self.rate_weight:
                 grad += self.scale @ (self.rate_weight * (forces - self.rates.previous)).ravel()
             self._rate_jacobian(forces, jacobian, self.meq, self.scale)
+        if self.lie is not None:
+            forces = x.reshape(self.k, 3)
+            grad += self.scale @ np.einsum("kij,kj->ki", self.lie, forces).ravel()
 
     # -- shared with PhaseOne and the prioritised phases (allocation.sqp_priority) ---------
     def _inequalities(self, forces: np.ndarray, sq: np.ndarray, out: np.ndarray) -> None:
@@ -247,6 +256,8 @@ class RopeProgram:
                 grad += self.rate_weight * (forces - self.rates.previous).ravel()
             self._rate_jacobian(forces, rows, 0, None)
             self._rate_values(forces, values)
+        if self.lie is not None:
+            grad += np.einsum("kij,kj->ki", self.lie, forces).ravel()
         sq = (forces * forces).sum(axis=1)
         active = values <= ACTIVE_TOLERANCE
         active[:k] |= sq < 100.0 * self.eps2

@@ -180,10 +180,12 @@ class ClosedLoop:
         rot = rotation(ref.attitude)
         _, _, active = self.failures.masks(0.0)
         a = s.allocation
+        self._lie = s.allocation.lie_weight  # the ropes' lie: from the first sample on (the
+        # start places the quad-rotors along its own answer)
         self._problem = AllocationProblem(self.tie_points, rot, cmd.force, cmd.torque,
                                           a.sphere_height, a.sphere_radius,
                                           s.rope_force_bound(), active, s.tie_break_weight(),
-                                          s.allocation_priority())
+                                          s.allocation_priority(), lie_weight=self._lie)
         response = s.failure_response
         self._carried, self._parked, self._tied = None, None, None
         if response.uses("dead_weight") and s.rope.model == "elastic":
@@ -370,7 +372,11 @@ class ClosedLoop:
             force = force - pull.sum(axis=0)
             torque = torque - cross_rows(self.tie_points @ rot.T, pull).sum(axis=0)
         self._asked = (force, torque)
-        problem = base.updated(rot, force, torque, active)
+        lying = None
+        if self._lie > 0.0:  # the ropes' lie: from each tie point to its quad-rotor
+            quads = (self._x_quads if x is self._x else x[12:].reshape(self._n, 12))[:, :3]
+            lying = quads - (x[:3] + self.tie_points @ rot.T)
+        problem = base.updated(rot, force, torque, active, lying)
         result = self.solver.solve(problem)
         # found, or degraded: this sample's own answer; else the allocator's own fallback
         forces = result.forces if result.status.usable else self.solver.fallback(problem)

@@ -61,6 +61,14 @@ class AllocationSection(Section):
             "raising (14) by ~4e-6 relative), 1.0 on elastic ones (an elastic rope near slack "
             "pulls 1 N per cm its quad-rotor strays: 0.01 left 4 of the 6-rope rectangle's "
             "ropes below 1 N and its intact run diverged in the gusts); 0 = the paper verbatim")
+    lie_weight: float = param(
+        0.0, min=0.0,
+        why="not in the paper: the weight (1/N) of 1/2 sum |F_i across rope i's measured "
+            "direction|^2 (AllocationProblem's lie term; the loop passes the directions from "
+            "the tie points to the quad-rotors): an elastic rope's force is realised by its "
+            "quad-rotor placing it, and 1 N turned across a 6 N pull is 3 m of flight at "
+            "20 m where 1 N of size is 1 cm; 0 (off) by default: on the elastic rectangle "
+            "it lifted sqp and lowered socp with the inscribed cone by a few runs of 18 each")
     priority: Literal["exact", "force-first"] = param(
         "exact", why="'exact' = the paper: a wrench the ropes cannot meet is infeasible and the "
                      "loop holds the last good forces; 'force-first': the closest wrench, force "
