@@ -345,3 +345,31 @@ def test_after_detection_a_wandering_near_slack_rope_moves_its_anchor_at_most_an
         speeds[cap] = fastest
     assert speeds[1.0] <= 1.0 + 1e-9
     assert speeds[None] > 10.0
+
+
+def test_steady_slows_the_survivors_rope_directions_after_detection_on_elastic_ropes():
+    """Rope 1 of the elastic rectangle cut at 1 s: the runs agree to the sample before the
+    cut; after it, with ``steady`` (directions blended with 30 N) every survivor's reference
+    moves slower than with the 1 N blend (its peak speed in the 3 s after the cut)."""
+
+    base = Scenario.paper().with_values({
+        "rope.model": "elastic", "load.layout": "rectangle", "load.count": 6,
+        "failures": [{"agent": 0, "time": 1.0}], "simulation.duration": 4.0})
+    assert base.failure_response.uses("steady")
+    runs, peaks = {}, {}
+    for on in (True, False):
+        ts = simulate(base.with_values({"failure_response.steady": on}), "sqp").timeseries
+        runs[on] = ts.drop(columns=[c for c in ts.columns if c.endswith("_time")])
+        after = ts.t.to_numpy()[1:] > 1.0
+        peaks[on] = [float((np.linalg.norm(np.diff(ts[[f"q{i}_ref_{a}" for a in "xyz"]]
+                                                   .to_numpy(), axis=0), axis=1)
+                            / 0.02)[after].max()) for i in range(2, 7)]
+    before = runs[True].t < 1.0
+    assert runs[True][before].equals(runs[False][before])
+    assert all(on < off for on, off in zip(peaks[True], peaks[False], strict=True)), peaks
+
+
+@pytest.mark.parametrize("value", [0.0, -5.0])
+def test_a_bad_steady_force_is_refused_naming_the_field(value):
+    with pytest.raises(ScenarioError, match="failure_response.steady_force"):
+        Scenario.paper().with_values({"failure_response.steady_force": value})

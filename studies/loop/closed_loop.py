@@ -319,6 +319,9 @@ class ClosedLoop:
                                             response.swing_speed, response.anchor_speed)
         if response.uses("envelope"):
             self.quad_controller.limit_tilt_rate()
+        if response.uses("steady") and self.compliance > 0.0 \
+                and isinstance(self.generator, LoadFrameCommandGenerator):
+            self.generator.slack_force = response.steady_force  # slow rope directions
 
     def wrench(self, t: float, x: np.ndarray) -> np.ndarray:
         """The load reference at ``t`` (into the sample's ``reference`` rows) and the load

@@ -272,6 +272,19 @@ class FailureResponseSection(Section):
     realise_weight: float = param(
         0.1, above=0.0, why="not given: mu of control.tension, the pull of the sizes toward "
                             "the allocation's, against the wrench's squared residual (N^2)")
+    steady: bool = param(
+        True, why="elastic ropes: after detection (16)'s rope directions blend with their "
+                  "previous ones weighted by steady_force instead of quad_control.slack_force "
+                  "(the load-frame command generator): a low-pass on each direction, so that "
+                  "the sizes, through the stretch (1 cm per N), carry the allocation's "
+                  "changes and a survivor does not fly metres after each turn of its rope "
+                  "(1 N across a 6 N pull is 3 m at 20 m)")
+    steady_force: float = param(
+        30.0, above=0.0,
+        why="N; not given: below it the weight grows as s (s/|F_i|)^2, so the directions "
+            "follow in about 0.3 s at 12 N and seconds at 6 N; on the 6-rope elastic "
+            "rectangle 30 N from the start recovered 63 of 72 cuts against 50 with 1 N, and "
+            "10 N 47")
     hang: bool = param(
         False, why="after detection the load's roll and pitch are free to hang (only damped), "
                   "its position and yaw tracked. Off by default: with the paper layout and "
