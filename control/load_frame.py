@@ -117,6 +117,12 @@ class LoadFrameCommandGenerator:
         """Each reference's duration (s) ``(n,)`` of the last transition (a copy)."""
         return self._durations.copy()
 
+    def blend_directions(self, slack_force: float) -> None:
+        """From now on blend each rope's direction with its previous one weighted by
+        ``slack_force`` (N, ``>= 0``; ``rope_vectors``): a larger weight is a slower
+        direction (the failure response's ``steady`` on elastic ropes)."""
+        self.slack_force = non_negative("slack_force", slack_force)
+
     def rope_vectors(self, yaw: float, forces: np.ndarray, lengths: np.ndarray) -> np.ndarray:
         """Heading-frame rope vectors ``h_i = l_i d_i`` ``(n, 3)``.
 

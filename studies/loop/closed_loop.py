@@ -180,8 +180,8 @@ class ClosedLoop:
         rot = rotation(ref.attitude)
         _, _, active = self.failures.masks(0.0)
         a = s.allocation
-        self._lie = s.allocation.lie_weight  # the ropes' lie: from the first sample on (the
-        # start places the quad-rotors along its own answer)
+        self._lie = a.lie_weight  # the ropes' lie: from the first sample on (the start
+        # places the quad-rotors along its own answer)
         self._problem = AllocationProblem(self.tie_points, rot, cmd.force, cmd.torque,
                                           a.sphere_height, a.sphere_radius,
                                           s.rope_force_bound(), active, s.tie_break_weight(),
@@ -321,7 +321,7 @@ class ClosedLoop:
             self.quad_controller.limit_tilt_rate()
         if response.uses("steady") and self.compliance > 0.0 \
                 and isinstance(self.generator, LoadFrameCommandGenerator):
-            self.generator.slack_force = response.steady_force  # slow rope directions
+            self.generator.blend_directions(response.steady_force)  # slow rope directions
 
     def wrench(self, t: float, x: np.ndarray) -> np.ndarray:
         """The load reference at ``t`` (into the sample's ``reference`` rows) and the load
