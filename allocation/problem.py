@@ -334,11 +334,16 @@ class AllocationProblem:
             value += 0.5 * float(np.einsum("ki,kij,kj->", forces, blocks, forces))
         return value
 
+    @property
+    def has_lie(self) -> bool:
+        """Whether the problem has a lie term (``lying`` given and ``lie_weight > 0``)."""
+        return self.lying is not None and self.lie_weight > 0.0
+
     def lie_blocks(self) -> np.ndarray | None:
         """The lie term's Hessian blocks ``lie_weight (I - u_i u_i^T)`` ``(n, 3, 3)`` (the
         term is ``1/2 sum_i F_i^T B_i F_i``), zero for ropes out of service; ``None`` when
         the problem has no lie term."""
-        if self.lying is None or self.lie_weight == 0.0:
+        if not self.has_lie:
             return None
         u = self.lying
         blocks = self.lie_weight * (_EYE[None] - np.einsum("ki,kj->kij", u, u))

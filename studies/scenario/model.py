@@ -284,7 +284,8 @@ class FailureResponseSection(Section):
         why="N; not given: below it the weight grows as s (s/|F_i|)^2, so the directions "
             "follow in about 0.3 s at 12 N and seconds at 6 N; on the 6-rope elastic "
             "rectangle 30 N from the start recovered 63 of 72 cuts against 50 with 1 N, and "
-            "10 N 47")
+            "10 N 47 (at a fixed 1.15 m threshold); from the start it also lagged the intact "
+            "maneuver's gusts, so it waits for the detection")
     hang: bool = param(
         False, why="after detection the load's roll and pitch are free to hang (only damped), "
                   "its position and yaw tracked. Off by default: with the paper layout and "
