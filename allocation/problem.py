@@ -254,11 +254,12 @@ class AllocationProblem:
             mask = _mask(active, n)
             if np.array_equal(mask, self.mask):
                 mask = self.mask
-        # R, f, tau, arms, axes as rows; wrench, norms, slack flat (two allocations: every
-        # field below is a plain slice or row of them, no reshape)
-        rows, flat = np.empty((5 + 2 * n, 3)), np.empty(6 + 2 * n)
+        # one buffer: R (3 rows), f, tau, arms, axes as the rows (5 + 2 n, 3) of its start
+        # (f, tau: the wrench, one flat run), then |a_i| and the slack; written by the kernel,
+        # then made read-only before the views are taken (so every view is read-only too)
+        buf = np.empty(15 + 8 * n)
         code = _geometry(self.tie_points, rot, force, torque, self.sphere_height,
-                         self.sphere_radius, rows, flat)
+                         self.sphere_radius, buf)
         if code == _NOT_FINITE:
             name = ("rotation" if not np.isfinite(rot).all() else
                     "force" if not np.isfinite(force).all() else "torque")
@@ -267,9 +268,8 @@ class AllocationProblem:
         if code == _NOT_ROTATION:
             raise AllocationError("rotation", rotation, "is not a proper rotation matrix "
                                   "(R^T R = I, det R = +1)")
-        rows.setflags(write=False)  # and so every view below
-        flat.setflags(write=False)
-        norms = flat[6:6 + n]
+        buf.setflags(write=False)
+        rows, norms = buf[:15 + 6 * n].reshape(5 + 2 * n, 3), buf[15 + 6 * n:15 + 7 * n]
         new = object.__new__(AllocationProblem)
         fields = new.__dict__
         fields.update(self.__dict__)
@@ -278,10 +278,12 @@ class AllocationProblem:
             fields.pop("bounded", None)
             fields.pop("all_active", None)
             mask.setflags(write=False)
-        fields.update(rotation=rows[:3], force=rows[3], torque=rows[4], arms=rows[5:5 + n],
-                      axes=rows[5 + n:], axis_norms=norms, cone_slack=flat[6 + n:],
-                      wrench=flat[:6], mask=mask, active=None if active is None else mask,
-                      defect=None)
+        # item by item: no keyword dict built for an update call
+        fields["rotation"], fields["force"], fields["torque"] = rows[:3], rows[3], rows[4]
+        fields["arms"], fields["axes"] = rows[5:5 + n], rows[5 + n:]
+        fields["axis_norms"], fields["cone_slack"] = norms, buf[15 + 7 * n:]
+        fields["wrench"], fields["mask"] = buf[9:15], mask
+        fields["active"], fields["defect"] = None if active is None else mask, None
         if lying is not None:
             fields["lying"] = _directions(lying, n)
         if code >= _ILL_POSED:

@@ -16,22 +16,22 @@ _OK, _NOT_FINITE, _NOT_ROTATION, _ILL_POSED = 0, 1, 2, 3
 
 
 @njit(cache=True)
-def _geometry(tie, rot, force, torque, r_o, radius, rows, flat):
-    """The checks and derived arrays of ``AllocationProblem.updated``: into ``rows``
-    ``(5 + 2 n, 3)`` ``R`` (3 rows), ``f``, ``tau``, ``arms = R p_i`` (n rows) and ``axes = a_i
-    = R p_i - r_o e3`` (n rows); into the flat ``flat`` ``(6 + 2 n,)`` ``wrench = (f, tau)``
-    (6), ``norms = |a_i|`` (n) and ``slack = |a_i|^2 - r^2`` (n) of (11)-(12). Returns
-    ``_NOT_FINITE``, ``_NOT_ROTATION`` (R^T R = I and det R = +1 to 1e-6), ``_ILL_POSED + i``
-    with ``i`` the first tie point inside the sphere, or ``_OK`` (one number: no tuple to
-    box)."""
+def _geometry(tie, rot, force, torque, r_o, radius, buf):
+    """The checks and derived arrays of ``AllocationProblem.updated``, into ``buf`` ``(15 +
+    8 n,)``: ``R`` (9, row by row), ``f``, ``tau`` (so that ``buf[:15 + 6 n]`` is the rows
+    ``(5 + 2 n, 3)`` ``R``, ``f``, ``tau``, ``arms`` and ``axes`` and ``buf[9:15]`` the wrench
+    ``(f, tau)``), ``arms = R p_i`` (n rows), ``axes = a_i = R p_i - r_o e3`` (n rows), then
+    ``|a_i|`` (n) and the slack ``|a_i|^2 - r^2`` (n) of (11)-(12). Returns ``_NOT_FINITE``,
+    ``_NOT_ROTATION`` (R^T R = I and det R = +1 to 1e-6), ``_ILL_POSED + i`` with ``i`` the
+    first tie point inside the sphere, or ``_OK`` (one number: no tuple to box)."""
     n = tie.shape[0]
-    arms, axes, norms, slack = 5, 5 + n, 6, 6 + n
+    arms, axes, norms, slack = 15, 15 + 3 * n, 15 + 6 * n, 15 + 7 * n
     total = 0.0
     for r in range(3):
-        rows[3, r] = flat[r] = force[r]
-        rows[4, r] = flat[3 + r] = torque[r]
+        buf[9 + r] = force[r]
+        buf[12 + r] = torque[r]
         for c in range(3):
-            rows[r, c] = rot[r, c]
+            buf[3 * r + c] = rot[r, c]
         total += force[r] + torque[r] + rot[r, 0] + rot[r, 1] + rot[r, 2]
     if not math.isfinite(total):
         return _NOT_FINITE
@@ -50,13 +50,13 @@ def _geometry(tie, rot, force, torque, r_o, radius, rows, flat):
         sq = 0.0
         for r in range(3):
             arm = rot[r, 0] * tie[i, 0] + rot[r, 1] * tie[i, 1] + rot[r, 2] * tie[i, 2]
-            rows[arms + i, r] = arm
+            buf[arms + 3 * i + r] = arm
             axis = arm - r_o if r == 2 else arm
-            rows[axes + i, r] = axis
+            buf[axes + 3 * i + r] = axis
             sq += axis * axis
-        flat[norms + i] = math.sqrt(sq)
-        flat[slack + i] = sq - radius * radius
-        if flat[slack + i] <= 0.0 and bad < 0:
+        buf[norms + i] = math.sqrt(sq)
+        buf[slack + i] = sq - radius * radius
+        if buf[slack + i] <= 0.0 and bad < 0:
             bad = i
     if bad >= 0:
         return _ILL_POSED + bad

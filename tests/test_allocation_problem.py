@@ -134,6 +134,7 @@ def test_updated_problem_equals_a_freshly_built_one():
                  "bounds", "mask", "wrench", "equality_matrix"):
         np.testing.assert_allclose(getattr(updated, name), getattr(fresh, name), rtol=0,
                                    atol=1e-14, err_msg=name)
+        assert not getattr(updated, name).flags.writeable, name  # data, as a fresh one
     assert updated.all_active is False and updated.bounded is True and updated.defect is None
     assert first.mask.all()  # the original is untouched
 
