@@ -35,17 +35,20 @@ def _trigonometry(eta, yaw, trig):
 
 
 @njit(cache=True)
-def _pd_errors(ref, value, ref_rate, rate, ref_acceleration, kp, kd, wrap, errors, inputs,
+def _pd_errors(ref, value, ref_rate, rate, ref_acceleration, kp, kd, period, errors, inputs,
                v_hat):
-    """Errors (24) ``e = (ref - value, ref_rate - rate)`` into ``errors`` ``(n, 6)`` (the angle
-    error wrapped into [-pi, pi) when ``wrap``), the pseudo-control before the adaptive term
+    """Errors (24) ``e = (ref - value, ref_rate - rate)`` into ``errors`` ``(n, 6)`` (wrapped
+    into ``[-period / 2, period / 2)`` when ``period > 0``: 2 pi for the angles, 0 for the
+    positions; a float, not a flag, so that both loops share one compilation), the
+    pseudo-control before the adaptive term
     ``v_hat = ref_acceleration + k_p e + k_d e_dot`` (26), (31) into ``v_hat`` ``(n, 3)``, and
     the adaptive element's inputs ``(v_hat, rate)`` into ``inputs`` ``(n, 6)``."""
     for i in range(ref.shape[0]):
         for c in range(3):
             e = ref[i, c] - value[i, c]
-            if wrap:
-                e = np.remainder(e + math.pi, _TWO_PI) - math.pi
+            if period > 0.0:
+                half = 0.5 * period
+                e = np.remainder(e + half, period) - half
             e_dot = ref_rate[i, c] - rate[i, c]
             errors[i, c] = e
             errors[i, 3 + c] = e_dot
@@ -290,7 +293,7 @@ def _control(quads, refs, force, yaw, filter_value, filter_rate, work, layout, e
         return GIMBAL
     e_xi, e_eta = errors[:n], errors[n:]
     # -- translation (23)-(28), NOTES 4 --------------------------------------------------
-    _pd_errors(refs[0], xi, refs[1], xi_dot, refs[2], gains[0], gains[1], False, e_xi, q[0],
+    _pd_errors(refs[0], xi, refs[1], xi_dot, refs[2], gains[0], gains[1], 0.0, e_xi, q[0],
                vectors[V_A])
     engaged = params[RATE_LIMITED] > 0.0
     if engaged:  # the anti-windup of a saturated loop (control.envelope); ``clamped`` is
@@ -325,7 +328,7 @@ def _control(quads, refs, force, yaw, filter_value, filter_rate, work, layout, e
                         filter_rate.reshape(-1), accel.reshape(-1)):
         return NOT_FINITE
     # -- attitude loop (31)-(32), NOTES 1-2 -----------------------------------------------
-    _pd_errors(value, eta, rate, eta_dot, accel, gains[2], gains[3], True, e_eta, q[1],
+    _pd_errors(value, eta, rate, eta_dot, accel, gains[2], gains[3], _TWO_PI, e_eta, q[1],
                vectors[V_A + 1])
     v_eta = vectors[V + 1]
     _channel_output(params[ETA_ON] > 0.0, q[1], eta_scale, eta_V, eta_W, params[ETA_ALPHA],

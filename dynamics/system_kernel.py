@@ -223,8 +223,12 @@ def derivative(x, wind_x, wind_y, wind_z, elastic, held, held_forces, rope_param
 
 
 @njit(cache=True)
-def _wind(kind, t, k, stage, gust, table):
-    """The wind force ``(3,)`` as three floats at time ``t`` (stage ``stage`` of substep ``k``)."""
+def _wind(kind, tk, h, fraction, k, gust, table):
+    """The wind force ``(3,)`` as three floats at ``t = tk + fraction h`` of substep ``k``
+    (``fraction`` 0, 1/2 or 1: RK4's stage times, the table's stages ``2 fraction``; a float,
+    so that the three stages share one compilation, where constant stage numbers would each
+    compile their own)."""
+    t = tk + fraction * h
     if kind == GUST:  # (49) with NOTES 6: rho exp(-((t - t_c) / sigma)^2)
         zx = (t - gust[1, 0]) * gust[2, 0]
         zy = (t - gust[1, 1]) * gust[2, 1]
@@ -232,6 +236,7 @@ def _wind(kind, t, k, stage, gust, table):
         return (gust[0, 0] * math.exp(-(zx * zx)), gust[0, 1] * math.exp(-(zy * zy)),
                 gust[0, 2] * math.exp(-(zz * zz)))
     if kind == TABLE:
+        stage = int(2.0 * fraction)
         return table[k, stage, 0], table[k, stage, 1], table[k, stage, 2]
     return 0.0, 0.0, 0.0
 
@@ -252,7 +257,7 @@ def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, held, held_forces, 
         cur[j] = x[j]
     for k in range(substeps):
         tk = t + k * h
-        wx, wy, wz = _wind(wind_kind, tk, k, 0, gust, table)
+        wx, wy, wz = _wind(wind_kind, tk, h, 0.0, k, gust, table)
         if derivative(cur, wx, wy, wz, elastic, held, held_forces, rope_params, tie,
                       body_params, inertias, rope, k1) != OK:
             for j in range(size):  # a loop: a slice assignment compiles numba's shape-error
@@ -261,7 +266,7 @@ def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, held, held_forces, 
             return GIMBAL
         for j in range(size):
             stage[j] = cur[j] + (0.5 * h) * k1[j]
-        wx, wy, wz = _wind(wind_kind, tk + 0.5 * h, k, 1, gust, table)
+        wx, wy, wz = _wind(wind_kind, tk, h, 0.5, k, gust, table)
         if derivative(stage, wx, wy, wz, elastic, held, held_forces, rope_params, tie,
                       body_params, inertias, rope, k2) != OK:
             for j in range(size):
@@ -276,7 +281,7 @@ def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, held, held_forces, 
             return GIMBAL
         for j in range(size):
             stage[j] = cur[j] + h * k3[j]
-        wx, wy, wz = _wind(wind_kind, tk + h, k, 2, gust, table)
+        wx, wy, wz = _wind(wind_kind, tk, h, 1.0, k, gust, table)
         if derivative(stage, wx, wy, wz, elastic, held, held_forces, rope_params, tie,
                       body_params, inertias, rope, k4) != OK:
             for j in range(size):
