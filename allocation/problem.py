@@ -226,8 +226,8 @@ class AllocationProblem:
 
     # -- the update path of a closed loop ---------------------------------------------------
     def updated(self, rotation: np.ndarray, force: np.ndarray, torque: np.ndarray,
-                active: np.ndarray | None = None,
-                lying: np.ndarray | None = None) -> AllocationProblem:
+                active: np.ndarray | None = None, lying: np.ndarray | None = None,
+                into: AllocationProblem | None = None) -> AllocationProblem:
         """This problem for another load ``rotation`` ``(3, 3)``, wrench ``force``, ``torque``
         ``(3,)``, ``active`` mask ``(n,)`` (``None``: every rope) and, when given, the
         ropes' ``lying`` directions ``(n, 3)`` (else this problem's), checking only these.
@@ -236,6 +236,14 @@ class AllocationProblem:
         built and is shared. Raises ``AllocationError`` on a bad argument; a rotation that
         puts a tie point inside the sphere does NOT raise: the new problem carries the reason
         in ``defect`` (and allocators answer it with the ``ill-posed`` status).
+
+        ``into``: a problem that an earlier ``updated`` of THIS problem returned and that the
+        caller is done with (a closed loop's previous sample). Its arrays are rewritten in
+        place and it is returned: no new problem or arrays are built. Whatever still refers
+        to it (an ``Allocation`` that answered it) sees the new problem, so pass only a
+        problem nothing else keeps. A problem that did not come from this one's ``updated``
+        is left alone (a new problem is returned). On an ``AllocationError`` ``into`` is
+        unchanged.
         """
         n = self.tie_points.shape[0]
         force = np.asarray(force, dtype=float)
@@ -257,9 +265,17 @@ class AllocationProblem:
         # one buffer: R (3 rows), f, tau, arms, axes as the rows (5 + 2 n, 3) of its start
         # (f, tau: the wrench, one flat run), then |a_i| and the slack; written by the kernel,
         # then made read-only before the views are taken (so every view is read-only too)
-        buf = np.empty(15 + 8 * n)
-        code = _geometry(self.tie_points, rot, force, torque, self.sphere_height,
-                         self.sphere_radius, buf)
+        fields = None if into is None else into.__dict__
+        if fields is not None and fields.get("_source") is self:
+            buf = fields["_buffer"]  # the views of ``into`` stay: only their numbers change
+            buf.setflags(write=True)
+        else:
+            fields, buf = None, np.empty(15 + 8 * n)
+        try:
+            code = _geometry(self.tie_points, rot, force, torque, self.sphere_height,
+                             self.sphere_radius, buf)
+        finally:
+            buf.setflags(write=False)
         if code == _NOT_FINITE:
             name = ("rotation" if not np.isfinite(rot).all() else
                     "force" if not np.isfinite(force).all() else "torque")
@@ -268,29 +284,41 @@ class AllocationProblem:
         if code == _NOT_ROTATION:
             raise AllocationError("rotation", rotation, "is not a proper rotation matrix "
                                   "(R^T R = I, det R = +1)")
-        buf.setflags(write=False)
-        rows, norms = buf[:15 + 6 * n].reshape(5 + 2 * n, 3), buf[15 + 6 * n:15 + 7 * n]
-        new = object.__new__(AllocationProblem)
-        fields = new.__dict__
-        fields.update(self.__dict__)
-        fields.pop("equality_matrix", None)  # cached: recomputed on demand
-        if mask is not self.mask:  # and so are these (kept for the same mask)
-            fields.pop("bounded", None)
-            fields.pop("all_active", None)
-            mask.setflags(write=False)
-        # item by item: no keyword dict built for an update call
-        fields["rotation"], fields["force"], fields["torque"] = rows[:3], rows[3], rows[4]
-        fields["arms"], fields["axes"] = rows[5:5 + n], rows[5 + n:]
-        fields["axis_norms"], fields["cone_slack"] = norms, buf[15 + 7 * n:]
-        fields["wrench"], fields["mask"] = buf[9:15], mask
-        fields["active"], fields["defect"] = None if active is None else mask, None
+        if fields is not None:  # in place: what depends on the old numbers goes
+            new = into
+            fields.pop("equality_matrix", None)  # cached: recomputed on demand
+            if mask is not fields["mask"]:  # and so are these (kept for the same mask)
+                fields.pop("bounded", None)
+                fields.pop("all_active", None)
+                if mask is not self.mask:
+                    mask.setflags(write=False)
+            fields["lying"] = self.lying  # unless given below
+        else:
+            rows = buf[:15 + 6 * n].reshape(5 + 2 * n, 3)
+            new = object.__new__(AllocationProblem)
+            fields = new.__dict__
+            fields.update(self.__dict__)
+            fields.pop("equality_matrix", None)  # cached: recomputed on demand
+            if mask is not self.mask:  # and so are these (kept for the same mask)
+                fields.pop("bounded", None)
+                fields.pop("all_active", None)
+                mask.setflags(write=False)
+            # item by item: no keyword dict built for an update call
+            fields["rotation"], fields["force"], fields["torque"] = rows[:3], rows[3], rows[4]
+            fields["arms"], fields["axes"] = rows[5:5 + n], rows[5 + n:]
+            fields["axis_norms"] = buf[15 + 6 * n:15 + 7 * n]
+            fields["cone_slack"], fields["wrench"] = buf[15 + 7 * n:], buf[9:15]
+            fields["_buffer"], fields["_source"] = buf, self  # for a later ``into``
+        fields["mask"], fields["active"] = mask, None if active is None else mask
+        fields["defect"] = None
         if lying is not None:
             fields["lying"] = _directions(lying, n)
         if code >= _ILL_POSED:
             bad = code - _ILL_POSED
+            norm = fields["axis_norms"][bad]
             fields["defect"] = (
                 f"tie_points[{bad}] lies inside the constraint sphere (|R p - r_o e3| = "
-                f"{norms[bad]:.4g} <= r = {self.sphere_radius:.4g}): (12) is ill-posed "
+                f"{norm:.4g} <= r = {self.sphere_radius:.4g}): (12) is ill-posed "
                 "(NOTES section 3)")
         return new
 

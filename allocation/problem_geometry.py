@@ -23,15 +23,12 @@ def _geometry(tie, rot, force, torque, r_o, radius, buf):
     ``(f, tau)``), ``arms = R p_i`` (n rows), ``axes = a_i = R p_i - r_o e3`` (n rows), then
     ``|a_i|`` (n) and the slack ``|a_i|^2 - r^2`` (n) of (11)-(12). Returns ``_NOT_FINITE``,
     ``_NOT_ROTATION`` (R^T R = I and det R = +1 to 1e-6), ``_ILL_POSED + i`` with ``i`` the
-    first tie point inside the sphere, or ``_OK`` (one number: no tuple to box)."""
+    first tie point inside the sphere, or ``_OK`` (one number: no tuple to box). ``buf`` is
+    written only past the checks (a bad rotation or wrench leaves it as it was)."""
     n = tie.shape[0]
     arms, axes, norms, slack = 15, 15 + 3 * n, 15 + 6 * n, 15 + 7 * n
     total = 0.0
     for r in range(3):
-        buf[9 + r] = force[r]
-        buf[12 + r] = torque[r]
-        for c in range(3):
-            buf[3 * r + c] = rot[r, c]
         total += force[r] + torque[r] + rot[r, 0] + rot[r, 1] + rot[r, 2]
     if not math.isfinite(total):
         return _NOT_FINITE
@@ -45,6 +42,11 @@ def _geometry(tie, rot, force, torque, r_o, radius, buf):
            + rot[0, 2] * (rot[1, 0] * rot[2, 1] - rot[1, 1] * rot[2, 0]))
     if not worst <= 1e-6 or det <= 0.0:
         return _NOT_ROTATION
+    for r in range(3):
+        buf[9 + r] = force[r]
+        buf[12 + r] = torque[r]
+        for c in range(3):
+            buf[3 * r + c] = rot[r, c]
     bad = -1
     for i in range(n):
         sq = 0.0

@@ -139,6 +139,46 @@ def test_updated_problem_equals_a_freshly_built_one():
     assert first.mask.all()  # the original is untouched
 
 
+_FIELDS = ("rotation", "force", "torque", "arms", "axes", "axis_norms", "cone_slack", "bounds",
+           "mask", "wrench", "equality_matrix")
+
+
+def test_a_problem_updated_into_a_spent_one_is_that_one_rewritten_as_a_fresh_one():
+    first = _paper_problem(np.eye(3), [0, 0, 30.0], [0, 0, 0])
+    spent = first.updated(rotation(np.array([0.2, 0.1, -0.3])), np.array([0.0, 1.0, 29.0]),
+                          np.zeros(3))
+    _ = spent.equality_matrix, spent.bounded  # cached for the old numbers
+    rot = rotation(np.array([0.1, -0.2, 0.7]))
+    active = np.array([True, False, True, True])
+    fresh = _paper_problem(rot, [1.0, -2.0, 31.0], [0.5, 0.1, -0.2], active)
+    again = first.updated(rot, np.array([1.0, -2.0, 31.0]), np.array([0.5, 0.1, -0.2]),
+                          active, into=spent)
+    assert again is spent
+    for name in _FIELDS:
+        np.testing.assert_allclose(getattr(again, name), getattr(fresh, name), rtol=0,
+                                   atol=1e-14, err_msg=name)
+        assert not getattr(again, name).flags.writeable, name
+    assert again.all_active is False and again.active is again.mask and again.defect is None
+    back = first.updated(np.eye(3), np.array([0, 0, 30.0]), np.zeros(3), into=again)
+    assert back is again and back.all_active and back.active is None
+    np.testing.assert_array_equal(back.equality_matrix, first.equality_matrix)
+    assert first.mask.all()  # the problem updated from is untouched
+
+
+def test_updated_leaves_alone_a_problem_it_did_not_make_and_one_it_refuses():
+    first = _paper_problem(np.eye(3), [0, 0, 30.0], [0, 0, 0])
+    other = _paper_problem(np.eye(3), [0, 0, 30.0], [0, 0, 0])
+    foreign = other.updated(np.eye(3), np.array([0, 0, 20.0]), np.zeros(3))
+    rot = rotation(np.array([0.1, -0.2, 0.7]))
+    new = first.updated(rot, np.array([0, 0, 31.0]), np.zeros(3), into=foreign)
+    assert new is not foreign and foreign.force[2] == 20.0
+    assert first.updated(rot, np.array([0, 0, 31.0]), np.zeros(3), into=first) is not first
+    with pytest.raises(AllocationError):
+        first.updated(np.full((3, 3), np.nan), np.array([0, 0, 32.0]), np.zeros(3), into=new)
+    np.testing.assert_array_equal(new.rotation, rot)
+    assert new.force[2] == 31.0
+
+
 @pytest.mark.parametrize("field, args", [
     ("rotation", (np.diag([1.0, 1.0, -1.0]), [0, 0, 30.0], [0, 0, 0])),
     ("rotation", (np.full((3, 3), np.nan), [0, 0, 30.0], [0, 0, 0])),

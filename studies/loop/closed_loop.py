@@ -99,6 +99,9 @@ class ClosedLoop:
     solver: Allocator | None = None
     failures: FailureSchedule | None = None
     _problem: AllocationProblem | None = None
+    _spent: AllocationProblem | None = None
+    """The last sample's problem (``AllocationProblem.updated`` of ``_problem`` or
+    ``_carried``), which the next sample rewrites in place."""
     _carried: AllocationProblem | None = None
     """The run's problem with the survivors' carrier cone (``failure_response.carrier``),
     used once a failure is detected; ``None`` when the part is off."""
@@ -187,7 +190,7 @@ class ClosedLoop:
                                           s.rope_force_bound(), active, s.tie_break_weight(),
                                           s.allocation_priority(), lie_weight=self._lie)
         response = s.failure_response
-        self._carried, self._parked, self._tied = None, None, None
+        self._carried, self._parked, self._tied, self._spent = None, None, None, None
         if response.uses("dead_weight") and s.rope.model == "elastic":
             tied = np.zeros(s.n, dtype=bool)
             for event in s.failures:
@@ -379,7 +382,9 @@ class ClosedLoop:
         if self._lie > 0.0:  # the ropes' lie: from each tie point to its quad-rotor
             quads = (self._x_quads if x is self._x else x[12:].reshape(self._n, 12))[:, :3]
             lying = quads - (x[:3] + self.tie_points @ rot.T)
-        problem = base.updated(rot, force, torque, active, lying)
+        # the previous sample's problem, rewritten in place (nothing keeps it: see ``Sample``)
+        problem = base.updated(rot, force, torque, active, lying, into=self._spent)
+        self._spent = problem
         result = self.solver.solve(problem)
         # found, or degraded: this sample's own answer; else the allocator's own fallback
         forces = result.forces if result.status.usable else self.solver.fallback(problem)

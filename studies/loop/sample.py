@@ -28,7 +28,9 @@ class Sample:
         The load controller's command (6)-(9): rows f, tau_w, tau_eta, v_xi, v_eta, e_xi,
         e_eta (``control.load.LoadCommand``'s fields), then the load's rotation R (3 rows).
     allocation : Allocation
-        The allocator's answer.
+        The allocator's answer. Its ``problem`` is the loop's too: the next sample rewrites
+        it in place (``AllocationProblem.updated``'s ``into``), so read what you need of it
+        (``residual``, ``violations``) within the sample.
     forces : (n, 3)
         The rope forces the loop flew (the allocation, its fallback, after the force lag).
     references : (3, n, 3)
