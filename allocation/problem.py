@@ -263,19 +263,16 @@ class AllocationProblem:
             if np.array_equal(mask, self.mask):
                 mask = self.mask
         # one buffer: R (3 rows), f, tau, arms, axes as the rows (5 + 2 n, 3) of its start
-        # (f, tau: the wrench, one flat run), then |a_i| and the slack; written by the kernel,
-        # then made read-only before the views are taken (so every view is read-only too)
+        # (f, tau: the wrench, one flat run), then |a_i| and the slack, written by the kernel;
+        # the fields are views of a read-only view of it (the problem keeps the writable one
+        # for a later ``into``)
         fields = None if into is None else into.__dict__
         if fields is not None and fields.get("_source") is self:
             buf = fields["_buffer"]  # the views of ``into`` stay: only their numbers change
-            buf.setflags(write=True)
         else:
             fields, buf = None, np.empty(15 + 8 * n)
-        try:
-            code = _geometry(self.tie_points, rot, force, torque, self.sphere_height,
-                             self.sphere_radius, buf)
-        finally:
-            buf.setflags(write=False)
+        code = _geometry(self.tie_points, rot, force, torque, self.sphere_height,
+                         self.sphere_radius, buf)
         if code == _NOT_FINITE:
             name = ("rotation" if not np.isfinite(rot).all() else
                     "force" if not np.isfinite(force).all() else "torque")
@@ -294,7 +291,9 @@ class AllocationProblem:
                     mask.setflags(write=False)
             fields["lying"] = self.lying  # unless given below
         else:
-            rows = buf[:15 + 6 * n].reshape(5 + 2 * n, 3)
+            readable = buf.view()
+            readable.setflags(write=False)  # and so every view of it
+            rows = readable[:15 + 6 * n].reshape(5 + 2 * n, 3)
             new = object.__new__(AllocationProblem)
             fields = new.__dict__
             fields.update(self.__dict__)
@@ -306,8 +305,8 @@ class AllocationProblem:
             # item by item: no keyword dict built for an update call
             fields["rotation"], fields["force"], fields["torque"] = rows[:3], rows[3], rows[4]
             fields["arms"], fields["axes"] = rows[5:5 + n], rows[5 + n:]
-            fields["axis_norms"] = buf[15 + 6 * n:15 + 7 * n]
-            fields["cone_slack"], fields["wrench"] = buf[15 + 7 * n:], buf[9:15]
+            fields["axis_norms"] = readable[15 + 6 * n:15 + 7 * n]
+            fields["cone_slack"], fields["wrench"] = readable[15 + 7 * n:], readable[9:15]
             fields["_buffer"], fields["_source"] = buf, self  # for a later ``into``
         fields["mask"], fields["active"] = mask, None if active is None else mask
         fields["defect"] = None
