@@ -31,7 +31,9 @@ nothing when the ropes already lie along the answer, and only the exact program 
 
 The problem is data: it
 validates itself on construction, precomputes what every allocator needs, and measures any
-candidate's objective and violations. Allocators (``allocation.base``) solve it.
+candidate's objective and violations. Allocators (``allocation.base``) solve it. A closed
+loop derives each sample's problem from the run's with ``updated``, which can rewrite in
+place a problem it made before and the loop is done with (``into``).
 """
 
 from __future__ import annotations
