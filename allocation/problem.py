@@ -323,6 +323,15 @@ class AllocationProblem:
                 "(NOTES section 3)")
         return new
 
+    def __getstate__(self) -> dict:
+        """The fields for a copy or a pickle, without the buffer ``updated`` keeps for a
+        later ``into``: a copy's arrays are not views of it, so no copy is rewritten in
+        place (``into`` builds a new problem for it)."""
+        state = dict(self.__dict__)
+        state.pop("_buffer", None)
+        state.pop("_source", None)
+        return state
+
     # -- sizes and matrices ----------------------------------------------------------------
     @property
     def n(self) -> int:

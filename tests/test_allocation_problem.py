@@ -3,6 +3,9 @@ the inscribed cones, and the batch form of the violations."""
 
 from __future__ import annotations
 
+import copy
+import pickle
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -176,6 +179,18 @@ def test_updated_leaves_alone_a_problem_it_did_not_make_and_one_it_refuses():
     with pytest.raises(AllocationError):
         first.updated(np.full((3, 3), np.nan), np.array([0, 0, 32.0]), np.zeros(3), into=new)
     np.testing.assert_array_equal(new.rotation, rot)
+    assert new.force[2] == 31.0
+
+
+@pytest.mark.parametrize("duplicate", [copy.copy, copy.deepcopy,
+                                       lambda p: pickle.loads(pickle.dumps(p))])
+def test_a_copy_of_an_updated_problem_is_not_rewritten_in_place(duplicate):
+    first = _paper_problem(np.eye(3), [0, 0, 30.0], [0, 0, 0])
+    spent = first.updated(np.eye(3), np.array([0, 0, 20.0]), np.zeros(3))
+    twin = duplicate(spent)
+    np.testing.assert_array_equal(twin.wrench, spent.wrench)
+    new = first.updated(np.eye(3), np.array([0, 0, 31.0]), np.zeros(3), into=twin)
+    assert new is not twin and twin.force[2] == 20.0 and spent.force[2] == 20.0
     assert new.force[2] == 31.0
 
 
