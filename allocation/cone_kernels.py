@@ -19,6 +19,10 @@ import math
 
 from numba import njit
 
+LEAN_FLOOR = 1e-9
+"""Below this horizontal part of a cone's unit axis, the axis counts as vertical: the frame of
+``allocation.cones.cone_generators`` (and of the qp's faces) then starts from ``e1``."""
+
 
 @njit(cache=True)
 def inscribed_axes(axes, norms, radius, margin, rotation, out_axes, out_gamma):

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cone_kernels import inscribed_axes
+from .cone_kernels import LEAN_FLOOR, inscribed_axes
 from .errors import AllocationError
 from .problem import E3, AllocationProblem
 
@@ -65,21 +65,35 @@ def inscribed_cones(problem: AllocationProblem, margin: float = 0.0) -> Inscribe
     return InscribedCones(axes=axes, half_angles=gamma)
 
 
+def ray_angles(faces: int) -> np.ndarray:
+    """The rays' angles ``2 pi (k - 1/2) / F - pi/2`` ``(F,)`` in each cone's frame ``(b1,
+    b2)``: face 0 (between rays 0 and 1) is centred on ``-b2``, the cone's most vertical ray."""
+    return 2 * np.pi * (np.arange(faces) - 0.5) / faces - 0.5 * np.pi
+
+
 def cone_generators(cones: InscribedCones, faces: int) -> np.ndarray:
     """``faces`` unit rays on each cone's surface, ``(n, faces, 3)``.
 
     The conic hull of the rays of cone i is a polyhedral cone INSIDE cone i (the rays lie on
-    its surface and the hull of points on a circle lies inside the disc).
+    its surface and the hull of points on a circle lies inside the disc). A FACE, not a ray,
+    is centred on the cone's most vertical direction (``ray_angles``), where an allocation
+    that spends the least force puts a rope: the answer then slides along that face as the
+    wrench changes, where a ray there would hold it and let it off onto one face or the other
+    at each change of sign, a kink in the rope's direction each time (elastic ropes feed the
+    kinks back through the quad-rotors' references).
     """
     if faces < 3:
         raise AllocationError("faces", faces, "must be >= 3")
     axes = cones.axes
-    # an orthonormal frame (axis, b1, b2) per rope
-    helper = np.where((np.abs(axes[:, 2]) < 0.9)[:, None], E3, np.array([1.0, 0.0, 0.0]))
+    # an orthonormal frame (axis, b1, b2) per rope: b1 = d x e3 / |.| horizontal, b2 = d x b1
+    # down the axis's lean, so that -b2 is the cone's most vertical ray (e1 for e3 when the
+    # axis is vertical and every ray is as vertical as the others)
+    helper = np.where((np.hypot(axes[:, 0], axes[:, 1]) > LEAN_FLOOR)[:, None], E3,
+                      np.array([1.0, 0.0, 0.0]))
     b1 = np.cross(axes, helper)
     b1 /= np.linalg.norm(b1, axis=1)[:, None]
     b2 = np.cross(axes, b1)
-    angles = 2 * np.pi * np.arange(faces) / faces
+    angles = ray_angles(faces)
     cos_g, sin_g = np.cos(cones.half_angles), np.sin(cones.half_angles)
     rays = (cos_g[:, None, None] * axes[:, None, :]
             + sin_g[:, None, None] * (np.cos(angles)[None, :, None] * b1[:, None, :]

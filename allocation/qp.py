@@ -88,9 +88,9 @@ class ConeGeometry:
 
     The faces are those of ``allocation.cones.polyhedral_faces(inscribed_cones(p), faces)``
     (equal to rounding), in closed form: face k of rope i holds the rays at angles
-    ``2 pi k / F`` and ``2 pi (k+1) / F`` of ``cone_generators``, so its inward normal lies in
-    the plane of the axis ``d_i`` and the face's bisector ``m_ik = cos(mu_k) b1 + sin(mu_k)
-    b2`` (``mu_k = 2 pi (k + 1/2) / F``):
+    ``mu_k -+ pi / F`` of ``cone_generators`` (``cones.ray_angles``), so its inward normal lies
+    in the plane of the axis ``d_i`` and the face's bisector ``m_ik = cos(mu_k) b1 + sin(mu_k)
+    b2`` (``mu_k = 2 pi k / F - pi/2``: face 0 centred on the cone's most vertical ray):
     ``N_ik = (sin(g) cos(pi/F) d_i - cos(g) m_ik) / sqrt(sin(g)^2 cos(pi/F)^2 + cos(g)^2)``.
     The numbers are written by the compiled ``allocation.qp_kernels.cone_rows``.
     """

@@ -20,6 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .cone_kernels import LEAN_FLOOR
+
 AXIS, B1, B2 = slice(0, 3), slice(3, 6), slice(6, 9)
 FACE_COEF, TENT_COEF = slice(9, 12), slice(12, 15)
 GAMMA, COS_GAMMA, COS_RHO = 15, 16, 12
@@ -31,9 +33,10 @@ NO_CAP, PLANE, TENT = 0, 1, 2
 @njit(cache=True)
 def _frame_row(dx, dy, dz, gamma, half_turn_cos, row):
     """Row of ``cone_table`` for the unit axis ``d`` and half-angle ``gamma``: the frame
-    ``(b1, b2)`` of ``cones.cone_generators`` (``b1 = d x helper / |.|``, helper ``e3`` when
-    ``|d_z| < 0.9`` else ``e1``; ``b2 = d x b1``) and the face and tent coefficients."""
-    if abs(dz) >= 0.9:  # d x e1 = (0, d_z, -d_y)
+    ``(b1, b2)`` of ``cones.cone_generators`` (``b1 = d x helper / |.|``, helper ``e3``
+    unless ``d`` is vertical (``cone_kernels.LEAN_FLOOR``), then ``e1``; ``b2 = d x b1``) and the
+    face and tent coefficients."""
+    if math.hypot(dx, dy) <= LEAN_FLOOR:  # d x e1 = (0, d_z, -d_y)
         b1x, b1y, b1z = 0.0, dz, -dy
     else:  # d x e3 = (d_y, -d_x, 0)
         b1x, b1y, b1z = dy, -dx, 0.0
@@ -205,9 +208,9 @@ def osqp_fill(arms, blocks, mask, wrench, cap_bounds, n_faces, infinity, values,
 
 
 def face_angles(faces: int) -> tuple[np.ndarray, np.ndarray]:
-    """``cos(mu_k)``, ``sin(mu_k)`` ``(F,)`` of the faces' bisectors, ``mu_k = 2 pi (k +
-    1/2) / F``."""
-    mid = 2 * np.pi * (np.arange(faces) + 0.5) / faces
+    """``cos(mu_k)``, ``sin(mu_k)`` ``(F,)`` of the faces' bisectors, ``mu_k = 2 pi k / F -
+    pi/2`` (between the rays of ``cones.ray_angles``: face 0 is centred on ``-b2``)."""
+    mid = 2 * np.pi * np.arange(faces) / faces - 0.5 * np.pi
     return np.cos(mid), np.sin(mid)
 
 

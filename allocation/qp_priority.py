@@ -22,6 +22,7 @@ import qpsolvers
 
 from .base import Outcome
 from .problem import AllocationProblem
+from .qp_data import QPSOLVERS_PREFIX
 from .qp_qpsolvers import solve_ropes
 from .qp_rates import polyhedral_rows, rate_rows
 from .result import AllocationStatus
@@ -32,6 +33,16 @@ if TYPE_CHECKING:
 
 REGULARISATION = 1e-7
 """Weight of the allocator's cost ``1/2 sum w_i |F_i / scale|^2`` in each phase."""
+
+RETRIES = ("daqp", "clarabel")
+"""Solvers (through qpsolvers) that take over a residual phase the allocator's own solver
+could not finish, in this order (its own solver skipped): the active-set method is exact on
+this small dense QP, the interior-point method indifferent to its conditioning."""
+
+FORCE_BAND = 5e-7
+"""Half-width, in scaled newtons (``F / scale``), of the band about the force phase's force
+that a retried torque phase keeps: inside ``priority.RESIDUAL_TOLERANCE``, which the
+answer's force must meet."""
 
 
 def qp_least_residual(allocator: QPAllocator, problem: AllocationProblem,
@@ -57,17 +68,29 @@ def qp_least_residual(allocator: QPAllocator, problem: AllocationProblem,
         g_rate, h_rate = rate_rows(allocator.rates, allocator.previous, problem.mask,
                                    settings.faces, scale)
     weights = np.repeat(data.weights[act], 3)
-    qp = qpsolvers.Problem(P=a_r.T @ a_r + REGULARISATION * np.diag(weights), q=-a_r.T @ r,
-                           G=np.vstack([g_cone, g_rate]), h=np.concatenate([h_cone, h_rate]),
-                           A=eq_a, b=eq_b)
+    hessian, linear = a_r.T @ a_r + REGULARISATION * np.diag(weights), -a_r.T @ r
+    qp = qpsolvers.Problem(P=hessian, q=linear, G=np.vstack([g_cone, g_rate]),
+                           h=np.concatenate([h_cone, h_rate]), A=eq_a, b=eq_b)
     initvals = None if start is None else (np.asarray(start)[act] / scale).ravel()
     what = "force residual" if force is None else "torque residual"
     out = solve_ropes(qp, settings, act, n, scale, initvals, what, polish=False)
-    if out.forces is None and settings.solver == "osqp" and "daqp" in qpsolvers.available_solvers:
-        # a first-order method can run out of iterations on this small dense QP (about 1 in
-        # 3000 random wrenches); the active-set solver finishes it exactly
-        again = solve_ropes(qp, dataclasses.replace(settings, backend="qpsolvers.daqp"), act,
-                            n, scale, initvals, what + " (after OSQP: " + out.message + ")")
+    banded = None  # the retries' program: the torque phase's force as a band
+    for backup in RETRIES:
+        if out.forces is not None:
+            break
+        if backup == settings.solver or backup not in qpsolvers.available_solvers:
+            continue
+        # a first-order method can run out of iterations on this small dense QP, and the
+        # active-set method call a torque phase infeasible whose start is the force phase's
+        # own answer: that answer meets its faces only to the solver's tolerance, so the
+        # retries keep its force within a band FORCE_BAND wide instead of exactly
+        if banded is None:
+            banded = qp if eq_a is None else qpsolvers.Problem(
+                P=hessian, q=linear, G=np.vstack([g_cone, g_rate, eq_a, -eq_a]),
+                h=np.concatenate([h_cone, h_rate, eq_b + FORCE_BAND, FORCE_BAND - eq_b]))
+        again = solve_ropes(banded, dataclasses.replace(settings,
+                                                        backend=QPSOLVERS_PREFIX + backup),
+                            act, n, scale, initvals, f"{what} (after {out.message})")
         if again.forces is not None:
             return Outcome(again.forces, again.status, out.iterations + again.iterations,
                            again.message)

@@ -275,10 +275,8 @@ def test_any_wrench_gets_a_usable_answer_within_the_hard_set(spec, seed):
     assert np.linalg.norm(answer.residual_force) <= np.linalg.norm(force) * (1 + 1e-5) + 1e-6
 
 
-@pytest.mark.parametrize("seed", [1616, 4643])
-def test_a_residual_phase_osqp_cannot_finish_is_finished_by_the_active_set_solver(seed):
-    """Two of 6000 random cases of the test above, where OSQP ran out of iterations in the
-    force phase and the answer was lost; the phase is retried with DAQP."""
+def random_degraded_problem(seed: int):
+    """The random wrench of ``test_any_wrench_gets_a_usable_answer_within_the_hard_set``."""
     from allocation import AllocationProblem
     from dynamics.rotations import rotation
     from tests.strategies import PAPER_SPHERE_HEIGHT, PAPER_SPHERE_RADIUS, PAPER_TIE_POINTS
@@ -286,11 +284,36 @@ def test_a_residual_phase_osqp_cannot_finish_is_finished_by_the_active_set_solve
     rng = np.random.default_rng(seed)
     eta = np.r_[rng.uniform(-0.3, 0.3, 2), rng.uniform(-np.pi, np.pi)]
     force = np.r_[rng.normal(0.0, 8.0, 2), rng.uniform(-5.0, 80.0)]
-    problem = AllocationProblem(PAPER_TIE_POINTS, rotation(eta), force, rng.normal(0.0, 5.0, 3),
-                                PAPER_SPHERE_HEIGHT, PAPER_SPHERE_RADIUS,
-                                float(rng.choice([10.0, 20.0, 40.0])), rng.random(4) > 0.3, 0.01,
-                                priority="force-first")
+    return AllocationProblem(PAPER_TIE_POINTS, rotation(eta), force, rng.normal(0.0, 5.0, 3),
+                             PAPER_SPHERE_HEIGHT, PAPER_SPHERE_RADIUS,
+                             float(rng.choice([10.0, 20.0, 40.0])), rng.random(4) > 0.3, 0.01,
+                             priority="force-first")
+
+
+def test_a_residual_phase_osqp_cannot_finish_is_finished_by_the_active_set_solver():
+    """One of 8000 random cases of the test above, where OSQP ran out of iterations in the
+    force phase and the answer was lost; the phase is retried with DAQP."""
+    problem = random_degraded_problem(4571)
     answer = make_allocator("qp:backend=osqp").solve(problem)
     assert answer.usable, answer.message
-    assert "after OSQP" in answer.message
+    assert "force residual (after force residual by qpsolvers/osqp" in answer.message
+    assert "by qpsolvers/daqp: solved" in answer.message
     assert answer.violations.inequality <= 1e-3 * max(1.0, float(np.abs(problem.wrench).max()))
+
+
+@pytest.mark.parametrize("seed", [0, 25, 36])
+def test_a_torque_phase_daqp_calls_infeasible_is_finished_by_the_interior_point_solver(seed):
+    """Random cases of the test above (about 1 in 20) where DAQP called the torque phase
+    infeasible from the force phase's own (feasible) answer, and the answer left the torque
+    residual where the force phase had it: the phase is retried with Clarabel, and the torque
+    residual is the brute-force reference's."""
+    problem = random_degraded_problem(seed)
+    answer = make_allocator("qp:backend=daqp").solve(problem)
+    assert answer.status is AllocationStatus.DEGRADED, answer.message
+    assert "torque residual (after torque residual by qpsolvers/daqp" in answer.message
+    assert "by qpsolvers/clarabel" in answer.message
+    ref_force, ref_torque = reference("qp:backend=daqp", problem)
+    tol = 2e-3 * max(1.0, float(np.abs(problem.wrench).max()))
+    assert float(np.linalg.norm(answer.residual_force)) == pytest.approx(ref_force, abs=tol)
+    assert float(np.linalg.norm(answer.residual_torque)) <= ref_torque + tol
+    assert hard_set("qp:backend=daqp", problem)(answer.forces[problem.mask].ravel()).min() >= -tol

@@ -87,13 +87,60 @@ def test_closed_form_faces_equal_the_cones_module(faces, n):
     for _ in range(40):
         problem = random_problem(rng, n)
         cones = inscribed_cones(problem)
-        vertical_axes += int(np.any(cones.axes[:, 2] >= 0.9))
+        vertical_axes += int(np.any(np.hypot(cones.axes[:, 0], cones.axes[:, 1]) <= 1e-9))
         table = cone_table(problem, np.cos(np.pi / faces))
         np.testing.assert_allclose(table[:, :3], cones.axes, atol=1e-12)
         np.testing.assert_allclose(table[:, 15], cones.half_angles, atol=1e-12)
         np.testing.assert_allclose(allocator.data(problem).faces,
                                    polyhedral_faces(cones, faces), atol=1e-12)
     assert vertical_axes > 0  # the frame built from e1 rather than e3 was exercised
+
+
+@pytest.mark.parametrize("faces", [3, 8, 13])
+def test_a_face_not_a_ray_is_centred_on_the_cones_most_vertical_ray(faces):
+    rng = np.random.default_rng(faces)
+    leaning = 0
+    for _ in range(40):
+        problem = random_problem(rng, 4)
+        cones = inscribed_cones(problem)
+        rays = cone_generators(cones, faces)  # (n, faces, 3)
+        d, gamma = cones.axes, cones.half_angles
+        lean = np.hypot(d[:, 0], d[:, 1]) > 1e-6
+        leaning += int(lean.sum())
+        # the most vertical ray on each cone's surface: d turned by gamma toward e3
+        up = np.array([0.0, 0.0, 1.0]) - d[:, 2:3] * d
+        up /= np.maximum(np.linalg.norm(up, axis=1), 1e-300)[:, None]
+        top = np.cos(gamma)[:, None] * d + np.sin(gamma)[:, None] * up
+        middle = rays[:, 0] + rays[:, 1]
+        middle /= np.linalg.norm(middle, axis=1)[:, None]
+        # face 0's bisector lies in the plane of the axis and that ray, on its side
+        np.testing.assert_allclose(np.einsum("ij,ij->i", np.cross(d, top), middle)[lean], 0.0,
+                                   atol=1e-12)
+        assert np.all(np.einsum("ij,ij->i", middle, top)[lean] > np.cos(gamma[lean]))
+        # and no ray is as vertical as that ray (only the two of face 0 come closest)
+        assert np.all(rays[lean, :, 2] < top[lean, None, 2] - 1e-12)
+    assert leaning > 0
+
+
+def test_qp_rope_directions_turn_smoothly_through_a_sign_change_of_the_wrench():
+    """A rope that spends the least force sits mid-face on its polygon, so a small sideways
+    force slides it along that face: its direction changes linearly through zero, with no
+    kink (a ray there would hold the rope and let it off to one face or the other)."""
+    base = paper_problem()
+    allocator = make_allocator("qp:backend=daqp")
+    sideways = np.linspace(-0.2, 0.2, 9)
+    directions = []
+    for fy in sideways:
+        problem = AllocationProblem(base.tie_points, base.rotation,
+                                    base.force + np.array([0.0, fy, 0.0]), base.torque,
+                                    base.sphere_height, base.sphere_radius)
+        forces = np.asarray(allocator.solve(problem).forces)
+        directions.append(forces / np.linalg.norm(forces, axis=1)[:, None])
+    step = np.diff(np.array(directions), axis=0)  # (8, n, 3): equal sideways steps
+    moved = np.linalg.norm(step, axis=2)
+    assert np.all(moved.max(axis=0) > 1e-5)  # every rope turns with the sideways force
+    # ... at the same rate on both sides of zero (a kink would change the step there)
+    np.testing.assert_allclose(step, np.broadcast_to(step[0], step.shape), atol=0.02 * moved.max())
 
 
 @pytest.mark.parametrize("cap", ["plane", "tent"])
