@@ -279,6 +279,10 @@ def test_recovery_needs_the_hold_a_complete_run_and_survivors_in_their_envelope_
     ("[recovery]\nfactr = 2.0", "recovery.factr"),
     ("[recovery]\nfloor = -0.1", "recovery.floor"),
     ("[scenario]\nrope.stifness = 1.0", "scenario.rope.stifness"),
+    ("seeds = [0, -1]", "seeds[1]"),
+    ("seeds = [2, 2]", "seeds"),
+    ('seeds = ["one"]', "seeds[0]"),
+    ("seeds = []", "seeds"),
 ])
 def test_a_bad_spec_names_its_key(text, field):
     with pytest.raises(ScenarioError) as info:
@@ -309,10 +313,32 @@ simulation.duration = 2.0
         [(1, 1.0, "motor_loss", 0.2), (3, 1.0, "motor_loss", 0.2)]
     assert scenario.rope.model == "elastic" and scenario.rope.stiffness == 150.0
     assert scenario.rope_force_bound() == 20.0 and params["force_limit"] == "max_force"
+    assert {t.seed for t in tasks} == {Scenario.paper().simulation.seed}
     thrust = Scenario.from_dict(tasks[2].scenario, "")
     assert dict(tasks[2].params)["force_limit"] == "thrust"
     assert thrust.rope_force_bound() == pytest.approx(36.3119, abs=1e-3)
     assert Scenario.from_dict(tasks[0].scenario, "").rope_force_bound() is None
+
+
+def test_seeds_repeat_every_condition_and_leave_the_run_ids_of_the_base_seed_alone():
+    text = """allocators = ["sqp", "pinv"]
+times = [1.0]
+delays = [0.0, 0.1]
+[overrides]
+simulation.duration = 2.0
+"""
+    plain = FailureSpec.from_toml(text)
+    seeded = FailureSpec.from_toml("seeds = [0, 3, 7]\n" + text)
+    assert seeded.count() == 3 * plain.count() == len(seeded.runs())
+    tasks = seeded.runs()
+    assert len({t.run_id for t in tasks}) == len(tasks)
+    assert [t.seed for t in tasks[:6]] == [0, 0, 3, 3, 7, 7]  # allocators innermost
+    for task in tasks:
+        assert Scenario.from_dict(task.scenario, "").simulation.seed == task.seed
+        assert task.row()["seed"] == task.seed
+    # the base's seed (0) gives the runs a spec without seeds gives, ids included
+    assert [t.run_id for t in tasks if t.seed == 0] == [t.run_id for t in plain.runs()]
+    assert seeded.to_dict()["seeds"] == [0, 3, 7] and plain.seeds == (0,)
 
 
 @TUMBLING
@@ -346,6 +372,25 @@ simulation.duration = 0.4
     third = run_failure_study(stricter, out, progress=False, figures=False)
     assert (third.computed, third.skipped) == (0, 2)
     assert set(third.table.recovery_threshold) == {0.5}
+
+
+@TUMBLING
+def test_runs_that_differ_only_in_response_or_seed_get_their_own_figures_and_rows(tmp_path,
+                                                                                   capsys):
+    spec = tmp_path / "two.toml"
+    spec.write_text('allocators = ["pinv"]\ntimes = [0.1]\nresponses = ["none", "flyable"]\n'
+                    "seeds = [0, 1]\n[overrides]\nsimulation.duration = 0.2\n")
+    out = tmp_path / "out"
+    assert main(["failure", str(spec), "--out", str(out), "--jobs", "1", "-q"]) == 0
+    printed = capsys.readouterr().out
+    table = load_failure_table(out)
+    assert sorted(zip(table.response, table.seed, strict=True)) == [
+        ("flyable", 0), ("flyable", 1), ("none", 0), ("none", 1)]
+    # one transient figure per condition (not one for all four runs), the console table
+    # tells them apart
+    assert len(list((out / "figures" / "transients").glob("*.png"))) == 4
+    assert "response" in printed and "seed" in printed
+    assert sum(line.count("flyable") for line in printed.splitlines()) == 2
 
 
 def test_cli_runs_a_study_and_refuses_a_bad_spec_with_one_line(tmp_path, capsys):

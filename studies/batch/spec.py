@@ -125,7 +125,7 @@ class SweepSpec(StudySpec):
             raise ScenarioError("mode", self.mode, f"must be one of {list(MODES)}")
         put(self, "allocators", check_allocators(self.allocators))
         seeds = self.seeds if self.seeds is not None else (self.base.simulation.seed,)
-        put(self, "seeds", _check_seeds(seeds))
+        put(self, "seeds", check_seeds(seeds))
         put(self, "metrics", _check_metrics(self.metrics))
         put(self, "overrides", _pairs("overrides", self.overrides))
         put(self, "grid", _pairs("grid", self.grid))
@@ -249,7 +249,9 @@ class SweepSpec(StudySpec):
         }
 
 
-def _check_seeds(seeds: Any) -> tuple[int, ...]:
+def check_seeds(seeds: Any) -> tuple[int, ...]:
+    """``seeds`` as a tuple of distinct integers ``>= 0``; raises ``ScenarioError`` naming
+    ``seeds`` (or the entry) and the value."""
     if isinstance(seeds, str) or not isinstance(seeds, Sequence) or not seeds:
         raise ScenarioError("seeds", seeds, "must be a non-empty list of integers >= 0")
     for i, seed in enumerate(seeds):

@@ -23,7 +23,8 @@ from .options import (
 
 TABLE = (("allocator", "allocator"), ("ropes", "rope out"), ("kind", "kind"),
          ("failure_time", "at s"), ("detection_delay", "delay s"), ("rope_model", "rope"),
-         ("force_limit", "bound"), ("outcome", "outcome"), ("recovery_time", "recovery s"),
+         ("force_limit", "bound"), ("response", "response"), ("seed", "seed"),
+         ("outcome", "outcome"), ("recovery_time", "recovery s"),
          ("pos_err_peak", "pos peak m"), ("att_err_peak", "att peak rad"),
          ("survivor_tension_peak", "T peak N"), ("alloc_infeasible", "infeas"),
          ("alloc_ill_posed", "ill-posed"), ("survivor_tilt_max", "tilt max rad"))
@@ -40,7 +41,7 @@ def register(sub) -> None:
         help="agents fail mid-maneuver: does the load recover? (resumable, parallel)",
         description="Run the failure study of SPEC.toml (see studies/failure/study.py and "
         "examples/failure.toml): every allocator x failed agent x failure time x detection "
-        "delay x kind x rope model x force limit is one closed-loop run. Writes "
+        "delay x kind x rope model x force limit x response x seed is one closed-loop run. Writes "
         "manifest.json, failure.csv (one row per run: recovery time, peak errors, survivor "
         "tensions, separation, infeasible / ill-posed samples, divergence), runs/<run_id>/ "
         "and figures/ (rope forces around the failure, load-error transients per "

@@ -52,7 +52,7 @@ FOUND = ("optimal", "inaccurate")
 
 IDENTITY_COLUMNS = ("run_id", "allocator", "allocator_label", "agents", "ropes",
                     "failure_time", "detection_delay", "kind", "rope_model", "rope_stiffness",
-                    "force_limit", "force_bound", "response")
+                    "force_limit", "force_bound", "response", "seed")
 METRIC_COLUMNS = (
     "outcome", "recovered", "survivors_upright", "survivors_in_envelope", "completed",
     "recovery_time", "recovery_threshold",
@@ -72,7 +72,8 @@ FAILURE_COLUMNS = (*IDENTITY_COLUMNS, "status", "error", *METRIC_COLUMNS)
 (``recovered``, ``load only``, ``not recovered``, ``diverged``, ``error``), ``recovered``
 (the load's criterion alone), ``survivors_upright`` (no survivor tilted past pi/2 after the
 failure), ``survivors_in_envelope`` (none past ``max_tilt``), ``completed`` (the run reached
-its duration); ``response`` labels the failure response (``responses`` of the spec);
+its duration); ``response`` labels the failure response (``responses`` of the spec) and
+``seed`` is the run's ``simulation.seed`` (``seeds``);
 times after the failure in s
 (``recovery_time``, ``first_unallocated``, ``first_ill_posed``; ``diverged_at`` and
 ``simulated_time`` are absolute); lengths in m; forces in N; angles in rad; counts of

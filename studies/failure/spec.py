@@ -19,6 +19,8 @@ motors; from time + delay the allocator counts only on the survivors). The TOML 
     force_limits = ["none", "thrust", {thrust_reserve = 0.2}, 25.0]  # 25.0: max_force in N
     responses = ["none", "flyable", {transition = false}]   # failure_response settings;
                                          # "base" (default) keeps the base scenario's
+    seeds = [0, 1, 2]                    # -> simulation.seed (the adaptive elements' first
+                                         # weights); default the base's seed
     [overrides]                          # dotted scenario fields for every run
     simulation.duration = 45.0
     [recovery]                           # how recovery is measured (RecoverySettings)
@@ -38,6 +40,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
+from ..batch.spec import SEED_FIELD, check_seeds
 from ..batch.spec_base import StudySpec, check_folder_name, dotted_pairs, with_section
 from ..batch.tasks import RunTask, run_id
 from ..errors import ScenarioError
@@ -48,7 +51,7 @@ from .metrics import RecoverySettings
 from .survivability_grid import agents_label, check_failure_sets
 
 TOP_LEVEL = ("name", "description", "scenario", "allocators", "agents", "times", "delays",
-             "kinds", "ropes", "force_limits", "responses", "overrides", "recovery")
+             "kinds", "ropes", "force_limits", "responses", "seeds", "overrides", "recovery")
 KINDS = ("rope_cut", "motor_loss")
 
 
@@ -66,6 +69,9 @@ class FailureSpec(StudySpec):
     ropes: tuple[Any, ...] = ("ideal",)
     force_limits: tuple[Any, ...] = ("none",)
     responses: tuple[Any, ...] = ("base",)
+    seeds: tuple[int, ...] | None = None
+    """``simulation.seed`` of the runs, each a repetition of every condition; ``None``: the
+    base scenario's (after ``overrides``)."""
     overrides: Any = ()
     recovery: RecoverySettings = dataclasses.field(default_factory=RecoverySettings)
     name: str = "failure"
@@ -76,7 +82,7 @@ class FailureSpec(StudySpec):
     KIND: ClassVar[str] = "failure"
     TOP_LEVEL: ClassVar[tuple[str, ...]] = TOP_LEVEL
     LISTS: ClassVar[tuple[str, ...]] = ("allocators", "agents", "times", "delays", "kinds",
-                                        "ropes", "force_limits", "responses")
+                                        "ropes", "force_limits", "responses", "seeds")
     TABLES: ClassVar[tuple[str, ...]] = ("overrides",)
     SECTIONS: ClassVar[Mapping[str, Any]] = {"recovery": RecoverySettings}
 
@@ -97,6 +103,8 @@ class FailureSpec(StudySpec):
                 raise ScenarioError(f"overrides.{field}", field,
                                     "failures are the study's: use agents, times, delays, kinds")
         put(self, "agents", check_failure_sets(self.agents, base.n, "agents"))
+        put(self, "seeds", check_seeds(self.seeds if self.seeds is not None
+                                       else (base.simulation.seed,)))
         duration = base.simulation.duration
         put(self, "times", _numbers("times", self.times, low=0.0, below=duration,
                                     why=f"before the end of the run (simulation.duration = "
@@ -122,22 +130,22 @@ class FailureSpec(StudySpec):
         """How many runs ``runs()`` makes, without building them."""
         return math.prod(len(v) for v in (self.agents, self.times, self.delays, self.kinds,
                                           self.ropes, self.force_limits, self.responses,
-                                          self.allocators))
+                                          self.seeds, self.allocators))
 
     def runs(self, version: str | None = None) -> list[RunTask]:
-        """Every run, in order: allocator innermost, then force limit, rope model, kind,
-        delay, time, failed agents (so each condition's allocators are adjacent)."""
+        """Every run, in order: allocator innermost, then seed, response, force limit, rope
+        model, kind, delay, time, failed agents (so each condition's allocators are
+        adjacent)."""
         base = with_section(self.base, dict(self.overrides), "overrides")
         labels = [_label(spec) for spec in self.allocators]
         tasks: list[RunTask] = []
-        seed = base.simulation.seed
         combos = itertools.product(self.agents, self.times, self.delays, self.kinds,
-                                   self.ropes, self.force_limits, self.responses)
-        for agents, t, delay, kind, rope, limit, response in combos:
+                                   self.ropes, self.force_limits, self.responses, self.seeds)
+        for agents, t, delay, kind, rope, limit, response, seed in combos:
             events = [{"agent": a, "time": t, "kind": kind, "detection_delay": delay}
                       for a in agents]
             values = {**rope.values(), **limit.values(), **response.values(),
-                      "failures": events}
+                      "failures": events, SEED_FIELD: seed}
             try:
                 scenario = base.with_values(values)
             except ScenarioError as exc:  # pragma: no cover - ruled out by the checks
@@ -167,7 +175,7 @@ class FailureSpec(StudySpec):
             "delays": list(self.delays), "kinds": list(self.kinds),
             "ropes": [r.to_plain() for r in self.ropes],
             "force_limits": [f.to_plain() for f in self.force_limits],
-            "responses": [r.to_plain() for r in self.responses],
+            "responses": [r.to_plain() for r in self.responses], "seeds": list(self.seeds),
             "overrides": dict(self.overrides), "recovery": dataclasses.asdict(self.recovery),
             "base": self.base.to_dict(), "source": self.source,
         }

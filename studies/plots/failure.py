@@ -35,7 +35,7 @@ from matplotlib.patches import Patch  # noqa: E402
 from ..files import save_figure  # noqa: E402
 
 CONDITION = ("agents", "failure_time", "detection_delay", "kind", "rope_model",
-             "rope_stiffness", "force_limit", "force_bound")
+             "rope_stiffness", "force_limit", "force_bound", "response", "seed")
 """The columns of ``failure.csv`` that define a failure condition (all but the allocator)."""
 OUTCOME_COLOURS = {"recovered": "#4daf4a", "load only": "#ffd92f", "not recovered": "#ff7f00",
                    "diverged": "#e41a1c", "error": "#999999"}
@@ -131,8 +131,13 @@ def condition_label(row: Mapping | pd.Series) -> str:
     limit = str(row["force_limit"])
     if limit != "none" and _finite(row.get("force_bound")):
         limit += f" {float(row['force_bound']):.3g} N"
-    return (f"rope {row['ropes']} {row['kind']} at {float(row['failure_time']):g} s, "
+    text = (f"rope {row['ropes']} {row['kind']} at {float(row['failure_time']):g} s, "
             f"delay {float(row['detection_delay']):g} s, {rope}, bound {limit}")
+    if isinstance(row.get("response"), str) and row["response"] != "base":
+        text += f", {row['response']}"
+    if _finite(row.get("seed")):
+        text += f", seed {int(float(row['seed']))}"
+    return text
 
 
 def _finite(value: object) -> bool:
@@ -191,7 +196,8 @@ def write_failure_figures(folder: str | os.PathLike[str], table: pd.DataFrame,
         if path is not None:
             series[str(row.run_id)] = read_frame(path, columns=lambda c: c in (
                 "t", "load_pos_err", "load_att_err") or (c[:1] in "FT" and c[1:].isdigit()))
-    for k, (_, group) in enumerate(table.groupby(list(CONDITION), sort=False, dropna=False)):
+    keys = [c for c in CONDITION if c in table.columns]  # tables written before a column
+    for k, (_, group) in enumerate(table.groupby(keys, sort=False, dropna=False)):
         first = group.iloc[0]
         t_f = float(first.failure_time)
         t_d = t_f + float(first.detection_delay)
