@@ -13,6 +13,7 @@ hold at 50 Hz.
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from allocation import AllocationStatus, Allocator, Outcome
@@ -250,3 +251,23 @@ def test_with_numba_disabled_the_same_numerics_run_as_python_and_agree(rope):
     compiled = simulate(PAPER.with_values(values), "qp:backend=daqp").timeseries[columns]
     np.testing.assert_allclose(np.array(uncompiled["series"]), compiled.to_numpy(),
                                rtol=1e-9, atol=1e-9)
+
+
+def test_a_run_gives_the_same_numbers_whatever_blas_threads_the_caller_allows():
+    """A study's workers run with one BLAS thread; a run in the caller's process must give
+    their numbers (SLSQP's BLAS calls sum in another order on more threads, and after a
+    failure on elastic ropes that difference grows into another outcome)."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    scenario = Scenario.paper().with_values({"simulation.duration": 0.3,
+                                             "rope.model": "elastic",
+                                             "rope.stiffness": 100.0})
+    runs = []
+    for threads in (1, 4):
+        with threadpool_limits(limits=threads):
+            if threads > 1 and max((p["num_threads"] for p in threadpool_info()),
+                                   default=1) < 2:
+                pytest.skip("no BLAS here runs more than one thread")
+            runs.append(simulate(scenario, "sqp").timeseries)
+    numbers = [r.drop(columns=[c for c in r.columns if c.endswith("_time")]) for r in runs]
+    pd.testing.assert_frame_equal(numbers[0], numbers[1], check_exact=True)

@@ -32,6 +32,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from allocation import Allocation, AllocationProblem, Allocator
 from control import (
@@ -462,10 +463,23 @@ def simulate(scenario: Scenario, allocator: str | Allocator = "socp",
     ``progress(done, total)`` is called every 1 % of the samples when given. Raises
     ``DivergenceError`` (with ``.partial``, the result up to that sample) when the state
     leaves the model's domain or the load error exceeds ``simulation.divergence_limit``.
+
+    The run uses one BLAS thread (``threadpoolctl``), as a study's pool and Dask workers do
+    (``studies.batch.executors.SINGLE_THREADED``): the loop's algebra is on 3- to 12-element
+    arrays, where more threads only cost, and a run after a failure on elastic ropes is
+    chaotic enough that the summation order of another thread count changes its outcome. So
+    a run gives the same numbers in this process as in a study's workers.
     """
     if not isinstance(scenario, Scenario):
         raise ScenarioError("scenario", type(scenario).__name__, "must be a Scenario")
-    loop = ClosedLoop.build(scenario, resolve_allocator(allocator))
+    with threadpool_limits(limits=1):
+        return _simulate(scenario, resolve_allocator(allocator), progress)
+
+
+def _simulate(scenario: Scenario, allocator: Allocator,
+              progress: Callable[[int, int], None] | None) -> SimulationResult:
+    """``simulate``'s body."""
+    loop = ClosedLoop.build(scenario, allocator)
     sim = scenario.simulation
     steps = max(1, int(round(sim.duration / sim.dt)))
     log = SimulationLog(steps, scenario.n, scenario.adaptive.hidden)
