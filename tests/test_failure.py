@@ -391,6 +391,8 @@ def test_runs_that_differ_only_in_response_or_seed_get_their_own_figures_and_row
     assert len(list((out / "figures" / "transients").glob("*.png"))) == 4
     assert "response" in printed and "seed" in printed
     assert sum(line.count("flyable") for line in printed.splitlines()) == 2
+    count = int((table.outcome == "recovered").sum())
+    assert f"recovered: pinv {count} of 4; in all {count} of 4" in printed
 
 
 def test_cli_runs_a_study_and_refuses_a_bad_spec_with_one_line(tmp_path, capsys):

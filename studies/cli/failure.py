@@ -31,6 +31,17 @@ TABLE = (("allocator", "allocator"), ("ropes", "rope out"), ("kind", "kind"),
 """``failure.csv`` column -> console header of ``squadlift failure``'s table."""
 
 
+def recovered_line(frame) -> str:
+    """``recovered: <allocator> k of n, ...`` for a ``failure.csv`` table, per allocator in
+    the table's order, then in all (with seeds, each seed's run counts once)."""
+    recovered = frame.outcome == "recovered"
+    parts = [f"{label} {int(recovered[frame.allocator == label].sum())} of "
+             f"{int((frame.allocator == label).sum())}"
+             for label in dict.fromkeys(frame.allocator)]
+    return (f"recovered: {', '.join(parts)}; in all {int(recovered.sum())} of "
+            f"{len(frame)}")
+
+
 def register(sub) -> None:
     """Add ``failure`` to ``sub`` (the ``add_subparsers()`` of the ``squadlift`` parser)."""
     fail = sub.add_parser(
@@ -78,5 +89,6 @@ def cmd_failure(args: argparse.Namespace) -> int:
     print(table(rows, [h for _, h in present]))
     for _, row in frame[frame.status == "error"].head(5).iterrows():
         print(f"  error in {row.run_id} ({row.allocator}): {row.error}")
+    print(recovered_line(frame))
     print(f"wrote {out}")
     return 1 if (frame.status == "error").any() else 0
