@@ -19,6 +19,7 @@ import numpy as np
 from .cone_kernels import LEAN_FLOOR, inscribed_axes
 from .errors import AllocationError
 from .problem import E3, AllocationProblem
+from .result import record
 
 
 @dataclass(frozen=True)
@@ -62,7 +63,7 @@ def inscribed_cones(problem: AllocationProblem, margin: float = 0.0) -> Inscribe
                               "the sphere covers the upper half-space)")
     axes.setflags(write=False)
     gamma.setflags(write=False)
-    return InscribedCones(axes=axes, half_angles=gamma)
+    return record(InscribedCones, axes=axes, half_angles=gamma)
 
 
 def ray_angles(faces: int) -> np.ndarray:

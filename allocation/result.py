@@ -120,3 +120,13 @@ def allocation(forces: np.ndarray, status: AllocationStatus, objective: float, c
                         solve_time=solve_time, iterations=iterations, message=message,
                         allocator=allocator, problem=problem)
     return new
+
+
+def record(cls: type, **fields: object) -> object:
+    """``cls(**fields)`` for a frozen dataclass without its ``__post_init__``, and without
+    the per-field ``object.__setattr__`` of its ``__init__`` (the allocators' per-pass
+    records are built several times a sample). A field not given keeps its default (the
+    dataclass's class attribute); the caller passes every field that has none."""
+    new = object.__new__(cls)
+    new.__dict__.update(fields)
+    return new

@@ -32,7 +32,7 @@ from .cones import InscribedCones, inscribed_cones
 from .errors import AllocationError
 from .problem import AllocationProblem
 from .rates import rate_options
-from .result import Allocation, AllocationStatus
+from .result import Allocation, AllocationStatus, record
 from .socp_clarabel import BackendAnswer, ClarabelBackend
 from .socp_data import ConeRows, Linearization, inscribed_rows, sample_data
 from .socp_penalty import PassAnswer, PenaltySettings, penalty_passes
@@ -323,8 +323,9 @@ class SOCPAllocator(Allocator):
             text += f"; its last iterate meets the constraints to {USABLE_TOLERANCE:g}"
         if not status.found:
             forces = None
-        return PassAnswer(Outcome(forces, status, answer.iterations, text, cost=answer.cost),
-                          answer.slacks, answer.prices)
+        outcome = record(Outcome, forces=forces, status=status, iterations=answer.iterations,
+                         message=text, cost=answer.cost)
+        return record(PassAnswer, outcome=outcome, slacks=answer.slacks, prices=answer.prices)
 
 
 def _usable(problem: AllocationProblem, rows: ConeRows, forces: np.ndarray,

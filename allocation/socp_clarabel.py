@@ -42,6 +42,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
+from .result import record
 from .socp_data import SampleData
 from .socp_kernels import (
     B_BOUND,
@@ -344,12 +345,12 @@ class ClarabelBackend:
             # lists: Clarabel reads them faster than numpy arrays (measured, n = 4)
             update: dict[str, object] = {"A": nzval.tolist(), "b": b.tolist()}
             if lie:  # the ropes' lie changes every sample
-                update["P"] = layout.lie_values(data.quadratic, data.lie)
+                update["P"] = layout.lie_values(data.quadratic, data.lie).tolist()
             elif data.quadratic != space.quadratic:
-                update["P"] = layout.quadratic(data.quadratic)
+                update["P"] = layout.quadratic(data.quadratic).tolist()
                 space.quadratic = data.quadratic
             if slacks and data.penalty != space.penalty:
-                update["q"] = layout.objective(data.penalty).copy()
+                update["q"] = layout.objective(data.penalty).tolist()
                 space.penalty = data.penalty
             space.solver.update(**update)
         solver = space.solver
@@ -361,9 +362,9 @@ class ClarabelBackend:
             sol = solver.solve()
             solver.update(settings=self.settings())
             status, iterations = str(sol.status), iterations + int(sol.iterations)
-        x = np.asarray(sol.x)
-        return answer(x, layout.f0, data, status, iterations, float(sol.obj_val), first,
-                      np.asarray(sol.z)[:6])
+        # (10)'s multipliers are the first six of z: sliced before they become an array
+        return answer(np.array(sol.x), layout.f0, data, status, iterations,
+                      float(sol.obj_val), first, sol.z[:6])
 
 
 def answer(x: np.ndarray, f0: int, data: SampleData, status: str, iterations: int,
@@ -375,13 +376,14 @@ def answer(x: np.ndarray, f0: int, data: SampleData, status: str, iterations: in
     n = data.n
     if x is None or x.shape != (f0 + 3 * n,):
         return BackendAnswer(None, status, iterations, float("nan"), retried_after)
-    forces = x[f0:].reshape(n, 3) * data.scale
+    scale = data.scale
+    forces = x[f0:].reshape(n, 3) * scale
     slacks = None
     if data.penalty is not None:
-        slacks = x[n:2 * n] * data.scale
+        slacks = x[n:2 * n] * scale
         value -= data.penalty * float(x[n:2 * n].sum())
     if prices is not None:
         prices = -np.array(prices, dtype=float)  # d(objective) / d(wrench)
-    return BackendAnswer(forces=forces, status=status, iterations=iterations,
-                         cost=value * data.scale, retried_after=retried_after, slacks=slacks,
-                         prices=prices)
+    return record(BackendAnswer, forces=forces, status=status, iterations=iterations,
+                  cost=value * scale, retried_after=retried_after, slacks=slacks,
+                  prices=prices)

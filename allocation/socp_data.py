@@ -45,6 +45,7 @@ import numpy as np
 from .cone_kernels import inscribed_gains, perpendicular, tangent_gains, tangent_parts
 from .cones import InscribedCones
 from .problem import AllocationProblem, cross_rows
+from .result import record
 from .socp_kernels import scaled_sample
 
 PERPENDICULAR_FLOOR = 1e-9
@@ -152,14 +153,15 @@ def sample_data(problem: AllocationProblem, rows: ConeRows,
                           rows.gains, rows.offsets, wrench, columns, upward, gain, value,
                           gains, offsets)  # compiled: allocation.socp_kernels
     lie = problem.lie_blocks()
-    return SampleData(
+    return record(
+        SampleData,
         arms=problem.arms,
         columns=columns,
         wrench=wrench,
         upward_value=upward,
         bound_gain=gain,
         bound_value=value,
-        rows=ConeRows(gains=gains, offsets=offsets),
+        rows=record(ConeRows, gains=gains, offsets=offsets),
         scale=scale,
         quadratic=problem.tie_break * scale,
         penalty=penalty,
@@ -179,7 +181,7 @@ def inscribed_rows(cones: InscribedCones) -> ConeRows:
     n = cones.axes.shape[0]
     gains = np.empty((n, 3, 3))
     inscribed_gains(cones.axes, cones.half_angles, gains)
-    return ConeRows(gains=gains, offsets=np.zeros((n, 3)))
+    return record(ConeRows, gains=gains, offsets=np.zeros((n, 3)))
 
 
 def tangent_rows(problem: AllocationProblem, lin: Linearization) -> ConeRows:
@@ -189,7 +191,7 @@ def tangent_rows(problem: AllocationProblem, lin: Linearization) -> ConeRows:
     gains = np.empty((problem.n, 3, 3))
     tangent_gains(problem.axes, problem.axis_norms, problem.cone_slack,
                   problem.sphere_radius, np.ascontiguousarray(lin.directions), gains)
-    return ConeRows(gains=gains, offsets=np.zeros((problem.n, 3)))
+    return record(ConeRows, gains=gains, offsets=np.zeros((problem.n, 3)))
 
 
 def rope_prices(problem: AllocationProblem, prices: np.ndarray) -> np.ndarray:
@@ -228,7 +230,8 @@ def linearization(problem: AllocationProblem, previous: np.ndarray | None,
         if every and (pushed is None or not pushed.any()):  # the common case
             directions = perp / size[:, None]
             directions.setflags(write=False)
-            return Linearization(points=points, directions=directions, from_previous=taut)
+            return record(Linearization, points=points, directions=directions,
+                          from_previous=taut)
         guide = ~taut
         if pushed is not None and pushed.any():
             # only a force pushed deep into the excluded cone: one just outside its cone
@@ -249,7 +252,7 @@ def linearization(problem: AllocationProblem, previous: np.ndarray | None,
         size = np.where(taut, size, other_size)
     directions = perp / size[:, None]
     directions.setflags(write=False)
-    return Linearization(points=points, directions=directions, from_previous=taut)
+    return record(Linearization, points=points, directions=directions, from_previous=taut)
 
 
 def _perpendicular(problem: AllocationProblem, vectors: np.ndarray

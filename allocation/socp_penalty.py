@@ -35,7 +35,7 @@ from .base import Outcome
 from .cone_kernels import turned_share
 from .cones import InscribedCones
 from .problem import AllocationProblem
-from .result import AllocationStatus
+from .result import AllocationStatus, record
 from .socp_data import ConeRows, Linearization, linearization, rope_prices, tangent_rows
 
 SLACK_TOLERANCE = 1e-7
@@ -167,8 +167,8 @@ def penalty_passes(problem: AllocationProblem, previous: np.ndarray | None,
         out = answer.outcome
         if start:
             note += f" (from {starts[start][0]})"
-        return PenaltyResult(_with(out, iterations, f"{out.message}; {note}"), best_lin, k,
-                             answer.prices)
+        return record(PenaltyResult, outcome=_with(out, iterations, f"{out.message}; {note}"),
+                      linearization=best_lin, passes=k, prices=answer.prices)
 
     # a warm start (the previous sample's answer) usually admits the new wrench: its first
     # pass tries without slacks and falls back to them
@@ -252,4 +252,5 @@ def penalty_passes(problem: AllocationProblem, previous: np.ndarray | None,
 
 
 def _with(out: Outcome, iterations: int, message: str) -> Outcome:
-    return Outcome(out.forces, out.status, iterations, message, out.cost)
+    return record(Outcome, forces=out.forces, status=out.status, iterations=iterations,
+                  message=message, cost=out.cost)
