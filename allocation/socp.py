@@ -235,9 +235,11 @@ class SOCPAllocator(Allocator):
     def _make_backend(self) -> Any:
         return ClarabelBackend(self.config.tolerance, self.config.max_iterations)
 
-    def _backend_solve(self, problem: AllocationProblem, data: Any) -> BackendAnswer:
-        """One program of ``data`` (``socp_data.SampleData``) by the backend."""
-        return self._backend.solve(data)
+    def _backend_solve(self, problem: AllocationProblem, rows: ConeRows,
+                       penalty: float | None) -> BackendAnswer:
+        """One program of ``problem`` with cone rows ``rows`` (relaxed by slacks weighted
+        ``penalty`` unless ``None``) by the backend."""
+        return self._backend.solve_problem(problem, rows, penalty)
 
     def _reset(self) -> None:
         """Forget the previous answer and its multipliers. The backend's solver workspaces
@@ -297,7 +299,6 @@ class SOCPAllocator(Allocator):
         """Solve once with cone rows ``rows`` (relaxed by slacks weighted ``penalty`` unless
         ``None``) and read the solver's status. With rate limits (``allocation.socp_rates``)
         the program has no slacks, and its infeasibility proves nothing about (12)."""
-        data = sample_data(problem, rows, penalty)
         answer: BackendAnswer
         rated = self.rates.applies(self._previous, problem.n)
         if rated:  # (the ropes' lie, when the problem has one, is in both programs)
@@ -305,7 +306,7 @@ class SOCPAllocator(Allocator):
                                       problem.mask, self.config.tolerance,
                                       self.config.max_iterations)
         else:
-            answer = self._backend_solve(problem, data)
+            answer = self._backend_solve(problem, rows, penalty)
         status = STATUS_MAP.get(answer.status.split(" ")[0], AllocationStatus.FAILED)
         text = (f"{what}, {self.config.backend}/Clarabel {answer.status} after "
                 f"{answer.iterations} iterations")
@@ -315,7 +316,7 @@ class SOCPAllocator(Allocator):
         if answer.retried_after is not None:
             text += f" (retried with iterative refinement after {answer.retried_after})"
         forces = answer.forces
-        if forces is not None and not problem.mask.all():
+        if forces is not None and not problem.all_active:
             forces = np.where(problem.mask[:, None], forces, 0.0)
         if status is AllocationStatus.FAILED and forces is not None and np.all(
                 np.isfinite(forces)) and _usable(problem, rows, forces, answer.slacks):

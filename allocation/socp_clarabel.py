@@ -42,8 +42,9 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
+from .problem import AllocationProblem
 from .result import record
-from .socp_data import SampleData
+from .socp_data import ConeRows, SampleData, sample_data
 from .socp_kernels import (
     B_BOUND,
     B_CARRIER,
@@ -55,6 +56,7 @@ from .socp_kernels import (
     EQUALITY,
     UP,
     clarabel_fill,
+    sample_fill,
 )
 
 
@@ -213,6 +215,11 @@ class _Layout:
             starts[B_CARRIER] = carrier0
         self.starts = starts
         """First entries of the blocks ``clarabel_fill`` writes (``socp_kernels``)."""
+        self.nzval = np.empty(self.nnz)
+        self.scratch = np.empty((5, max(n, 6)))
+        """``sample_fill``'s rows: the scaled wrench, columns, upward values, bound gains
+        and bound values; ``scratch_gains`` ``(n, 4, 3)``: the scaled gains and offsets."""
+        self.scratch_gains = np.empty((n, 4, 3))
         self.q = np.zeros(self.width)
         self.q[:n] = 1.0
         self.cones = ([clarabel.ZeroConeT(6),
@@ -231,6 +238,17 @@ class _Layout:
                       data.upward_value, data.bound_value, rows.offsets, float(slope),
                       float(lift), self.starts, self.values, self.order, nzval, self.b)
         return nzval, self.b
+
+    def fill_problem(self, problem: AllocationProblem, rows: ConeRows, carrier: bool) -> float:
+        """``fill(sample_data(problem, rows))`` into ``nzval`` and ``b`` (the layout's own
+        buffers), in one compiled pass (``allocation.socp_kernels.sample_fill``); returns
+        the scale. ``carrier``: whether the problem has a carrier cone."""
+        return sample_fill(problem.force, problem.wrench, problem.mask, problem.bounds,
+                           rows.gains, rows.offsets, problem.arms,
+                           problem.carrier_slope if carrier else 0.0,
+                           problem.carrier_lift if carrier else 0.0, self.scratch,
+                           self.scratch_gains, self.starts, self.values, self.order,
+                           self.nzval, self.b)
 
     def objective(self, penalty: float | None) -> np.ndarray:
         """``q`` ``(width,)`` with the slack ``penalty`` (ignored without slacks)."""
@@ -353,6 +371,37 @@ class ClarabelBackend:
                 update["q"] = layout.objective(data.penalty).tolist()
                 space.penalty = data.penalty
             space.solver.update(**update)
+        return self._solved(space, data.n, data.scale, data.penalty)
+
+    def solve_problem(self, problem: AllocationProblem, rows: ConeRows,
+                      penalty: float | None = None) -> BackendAnswer:
+        """``solve(sample_data(problem, rows, penalty))``, its numbers written straight into
+        the solver's buffers (one compiled pass, ``socp_kernels.sample_fill``) once the
+        solver of this size and kind is set up; a problem with a lie term, and a first
+        sample, take ``solve``."""
+        n = problem.n
+        carrier = problem.carrier_tilt is not None
+        space = None if self._n != n else self._spaces.get((penalty is not None, carrier,
+                                                            False))
+        if space is None or space.solver is None or problem.has_lie:
+            return self.solve(sample_data(problem, rows, penalty))
+        layout = space.layout
+        scale = layout.fill_problem(problem, rows, carrier)
+        update: dict[str, object] = {"A": layout.nzval.tolist(), "b": layout.b.tolist()}
+        quadratic = problem.tie_break * scale  # SampleData.quadratic
+        if quadratic != space.quadratic:
+            update["P"] = layout.quadratic(quadratic).tolist()
+            space.quadratic = quadratic
+        if penalty is not None and penalty != space.penalty:
+            update["q"] = layout.objective(penalty).tolist()
+            space.penalty = penalty
+        space.solver.update(**update)
+        return self._solved(space, n, scale, penalty)
+
+    def _solved(self, space: _Workspace, n: int, scale: float,
+                penalty: float | None) -> BackendAnswer:
+        """Solve the data written into ``space``'s solver (retried once with
+        ``RETRY_SETTINGS`` on a ``RETRY_ON`` status) and read its answer."""
         solver = space.solver
         sol = solver.solve()
         status, iterations, first = str(sol.status), int(sol.iterations), None
@@ -363,25 +412,25 @@ class ClarabelBackend:
             solver.update(settings=self.settings())
             status, iterations = str(sol.status), iterations + int(sol.iterations)
         # (10)'s multipliers are the first six of z: sliced before they become an array
-        return answer(np.array(sol.x), layout.f0, data, status, iterations,
-                      float(sol.obj_val), first, sol.z[:6])
+        return answer(np.array(sol.x), space.layout.f0, n, scale, penalty, status,
+                      iterations, float(sol.obj_val), first, sol.z[:6])
 
 
-def answer(x: np.ndarray, f0: int, data: SampleData, status: str, iterations: int,
-           value: float, retried_after: str | None = None,
+def answer(x: np.ndarray, f0: int, n: int, scale: float, penalty: float | None, status: str,
+           iterations: int, value: float, retried_after: str | None = None,
            prices: np.ndarray | None = None) -> BackendAnswer:
     """A ``BackendAnswer`` from the scaled solution ``x`` (``t``, [``sigma``,] ``F`` from
-    column ``f0``), the scaled optimal ``value`` and the multipliers ``prices`` of (10) in
-    Clarabel's sign (``q + A^T z = 0``); both backends read theirs through it."""
-    n = data.n
+    column ``f0``) of ``n`` ropes at ``scale`` (``SampleData.scale``) with the slack
+    ``penalty`` (``None``: no slacks), the scaled optimal ``value`` and the multipliers
+    ``prices`` of (10) in Clarabel's sign (``q + A^T z = 0``); both backends read theirs
+    through it."""
     if x is None or x.shape != (f0 + 3 * n,):
         return BackendAnswer(None, status, iterations, float("nan"), retried_after)
-    scale = data.scale
     forces = x[f0:].reshape(n, 3) * scale
     slacks = None
-    if data.penalty is not None:
+    if penalty is not None:
         slacks = x[n:2 * n] * scale
-        value -= data.penalty * float(x[n:2 * n].sum())
+        value -= penalty * float(x[n:2 * n].sum())
     if prices is not None:
         prices = -np.array(prices, dtype=float)  # d(objective) / d(wrench)
     return record(BackendAnswer, forces=forces, status=status, iterations=iterations,

@@ -23,7 +23,7 @@ from .cvxpy_allocator import CvxpyAllocator, Formulation, Parameters, ProgramAns
 from .problem import AllocationProblem
 from .socp import SOCPAllocator
 from .socp_clarabel import RETRY_ON, RETRY_SETTINGS, BackendAnswer, answer, solver_settings
-from .socp_data import SampleData
+from .socp_data import ConeRows, SampleData, sample_data
 
 
 class CvxpySOCPAllocator(SOCPAllocator, CvxpyAllocator):
@@ -104,8 +104,10 @@ class CvxpySOCPAllocator(SOCPAllocator, CvxpyAllocator):
         if slope is not None:
             slope.value, lift.value = data.carrier[0], data.carrier[0] * data.carrier[1]
 
-    def _backend_solve(self, problem: AllocationProblem, data: SampleData) -> BackendAnswer:
-        slacks = data.penalty is not None
+    def _backend_solve(self, problem: AllocationProblem, rows: ConeRows,
+                       penalty: float | None) -> BackendAnswer:
+        data = sample_data(problem, rows, penalty)
+        slacks = penalty is not None
         first = self._attempt(problem, data, slacks, None)
         if first.status not in RETRY_ON:
             return first
@@ -126,8 +128,9 @@ class CvxpySOCPAllocator(SOCPAllocator, CvxpyAllocator):
             return BackendAnswer(None, status, got.iterations, float("nan"))
         x = np.concatenate([np.asarray(v.value, dtype=float) for v in parts])
         dual = got.program.problem.constraints[0].dual_value
-        return answer(x, x.shape[0] - 3 * data.n, data, status, got.iterations,
-                      got.value / got.scale, prices=None if dual is None else dual)
+        return answer(x, x.shape[0] - 3 * data.n, data.n, data.scale, data.penalty, status,
+                      got.iterations, got.value / got.scale,
+                      prices=None if dual is None else dual)
 
 
 _CVXPY_TO_TEXT = {

@@ -1,7 +1,8 @@
 """The per-sample data of ``socp`` and its Clarabel backend, compiled (numba ``njit``, cached on
-disk): ``scaled_sample`` computes the numbers of one sample's ``socp_data.SampleData``, and
+disk): ``scaled_sample`` computes the numbers of one sample's ``socp_data.SampleData``,
 ``clarabel_fill`` writes them into the fixed sparsity pattern of
-``allocation.socp_clarabel._Layout`` (which lists the blocks).
+``allocation.socp_clarabel._Layout`` (which lists the blocks), and ``sample_fill`` does both
+in one call, through the layout's own buffers.
 
 One implementation: with ``NUMBA_DISABLE_JIT=1`` the same functions run as Python.
 """
@@ -94,4 +95,25 @@ def scaled_sample(force, wrench, mask, bounds, gains, offsets, out_wrench, colum
     return scale
 
 
-__all__ = ["clarabel_fill", "scaled_sample"]
+@njit(cache=True)
+def sample_fill(force, wrench, mask, bounds, gains, offsets, arms, slope, lift, scratch,
+                scratch_gains, starts, values, order, nzval, b):
+    """``scaled_sample`` then ``clarabel_fill``: the problem's ``force``, ``wrench``,
+    ``mask``, ``bounds`` and ``arms`` with the cone rows ``gains`` ``(n, 3, 3)`` and
+    ``offsets`` ``(n, 3)`` (unscaled) written into ``nzval`` and ``b``; ``slope`` and
+    ``lift`` are the carrier cone's ``tan(carrier_tilt)`` and ``carrier_lift`` (N, unscaled;
+    ignored without the cone). ``scratch`` ``(5, >= max(n, 6))`` holds the scaled wrench,
+    columns, upward values, bound gains and bound values, ``scratch_gains`` ``(n, 4, 3)``
+    the scaled gains and offsets. Returns the scale."""
+    n = mask.shape[0]
+    out_wrench, columns, upward = scratch[0, :6], scratch[1, :n], scratch[2, :n]
+    bound_gain, bound_value = scratch[3, :n], scratch[4, :n]
+    out_gains, out_offsets = scratch_gains[:, :3, :], scratch_gains[:, 3, :]
+    scale = scaled_sample(force, wrench, mask, bounds, gains, offsets, out_wrench, columns,
+                          upward, bound_gain, bound_value, out_gains, out_offsets)
+    clarabel_fill(arms, columns, bound_gain, out_gains, out_wrench, upward, bound_value,
+                  out_offsets, slope, lift / scale, starts, values, order, nzval, b)
+    return scale
+
+
+__all__ = ["clarabel_fill", "sample_fill", "scaled_sample"]
