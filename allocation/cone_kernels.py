@@ -120,16 +120,22 @@ def perpendicular(vectors, axes, norms, perp, size):
 
 
 @njit(cache=True)
-def tangent_parts(points, axes, norms, slack_force, floor, perp, size, mags, taut):
+def tangent_parts(points, axes, norms, slack_force, floor, perp, size, mags, taut,
+                  directions):
     """``perpendicular`` of the forces ``points`` ``(n, 3)``, their sizes ``mags`` and
     ``taut`` ``(n,)``: at least ``slack_force`` N and not within ``floor`` of their size
-    along ``a_i``. Returns whether every rope is taut."""
+    along ``a_i``. Returns whether every rope is taut; only then are the unit
+    perpendicular parts ``perp_i / size_i`` written into ``directions`` ``(n, 3)``."""
     perpendicular(points, axes, norms, perp, size)
     every = True
     for i in range(points.shape[0]):
         mags[i] = math.sqrt(points[i, 0] ** 2 + points[i, 1] ** 2 + points[i, 2] ** 2)
         taut[i] = mags[i] >= slack_force and size[i] > floor * mags[i]
         every = every and taut[i]
+    if every:
+        for i in range(points.shape[0]):
+            for j in range(3):
+                directions[i, j] = perp[i, j] / size[i]
     return every
 
 
@@ -139,10 +145,11 @@ def turned_share(axes, norms, mask, forces, directions, slack_force, slack):
     the ``directions``, ``w_i'`` the unit part of ``F_i`` perpendicular to ``a_i``; the sum
     below over every rope in service), 0 when none is taut or no rope pulls; ``slack``
     ``(n,)`` gets the ropes in service that are not taut (weaker than ``slack_force`` N, or
-    along ``a_i``)."""
+    along ``a_i``). Returns the share and whether any rope is slack."""
     total = 0.0
     weighted = 0.0
     taut_any = False
+    slack_any = False
     for i in range(forces.shape[0]):
         norm = norms[i]
         ux, uy, uz = axes[i, 0] / norm, axes[i, 1] / norm, axes[i, 2] / norm
@@ -153,6 +160,7 @@ def turned_share(axes, norms, mask, forces, directions, slack_force, slack):
         mag = math.sqrt(fx * fx + fy * fy + fz * fz)
         taut = mask[i] and mag >= slack_force and size > 0.0
         slack[i] = mask[i] and not taut
+        slack_any = slack_any or slack[i]
         if mask[i]:
             total += mag
         if taut:
@@ -160,8 +168,8 @@ def turned_share(axes, norms, mask, forces, directions, slack_force, slack):
             cos = (directions[i, 0] * px + directions[i, 1] * py + directions[i, 2] * pz) / size
             weighted += mag * (1.0 - cos)
     if total <= 0.0 or not taut_any:
-        return 0.0
-    return weighted / total
+        return 0.0, slack_any
+    return weighted / total, slack_any
 
 
 __all__ = ["inscribed_axes", "inscribed_gains", "perpendicular", "tangent_gains",

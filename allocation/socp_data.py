@@ -224,12 +224,11 @@ def linearization(problem: AllocationProblem, previous: np.ndarray | None,
     if previous is not None and previous.shape == (n, 3):
         points = np.ascontiguousarray(previous, dtype=float)
         perp, size, mags = np.empty((n, 3)), np.empty(n), np.empty(n)
-        taut = np.empty(n, dtype=np.bool_)
+        taut, directions = np.empty(n, dtype=np.bool_), np.empty((n, 3))
         every = tangent_parts(points, problem.axes, problem.axis_norms, slack_force,
-                              PERPENDICULAR_FLOOR, perp, size, mags, taut)
+                              PERPENDICULAR_FLOOR, perp, size, mags, taut, directions)
         if every and (pushed is None or not pushed.any()):  # the common case
-            directions = perp / size[:, None]
-            directions.setflags(write=False)
+            directions.setflags(write=False)  # perp / size, written by tangent_parts
             return record(Linearization, points=points, directions=directions,
                           from_previous=taut)
         guide = ~taut

@@ -95,10 +95,11 @@ def predicted_decrease(problem: AllocationProblem, lin: Linearization,
     objective per N) and that cone differs from the one it had.
     """
     slack = np.empty(problem.n, dtype=np.bool_)
-    share = turned_share(problem.axes, problem.axis_norms, problem.mask,
-                         np.ascontiguousarray(forces, dtype=float), lin.directions,
-                         slack_force, slack)  # compiled: allocation.cone_kernels
-    if prices is not None and slack.any():
+    share, slack_any = turned_share(problem.axes, problem.axis_norms, problem.mask,
+                                    np.ascontiguousarray(forces, dtype=float),
+                                    lin.directions, slack_force,
+                                    slack)  # compiled: allocation.cone_kernels
+    if prices is not None and slack_any:
         nxt = linearization(problem, forces, lambda: _no_cones(), slack_force, prices)
         turned = np.einsum("ij,ij->i", nxt.directions, lin.directions) < 1.0 - 1e-9
         worth = rope_prices(problem, prices)
