@@ -3,7 +3,7 @@
 - ``inscribed_axes``: the closed form of ``allocation.cones.inscribed_cones`` (which
   documents it and raises when no cone fits);
 - ``inscribed_gains``: those cones as the rows ``G_i`` of ``allocation.socp_data``
-  (``inscribed_rows`` documents the frame);
+  (``inscribed_rows`` documents the frame), and ``inscribed_cone_gains`` both in one call;
 - ``tangent_gains``: the tangent cones of (12) along given directions
   (``socp_data.tangent_rows``);
 - ``perpendicular``, ``tangent_parts`` and ``turned_share``: the parts of forces
@@ -86,6 +86,16 @@ def inscribed_gains(cone_axes, half_angles, gains):
         else:  # d vertical: h = e1
             gains[i, 1, 0], gains[i, 1, 1], gains[i, 1, 2] = 0.0, cos_g, 0.0
             gains[i, 2, 0], gains[i, 2, 1], gains[i, 2, 2] = cos_g * dz, 0.0, 0.0
+
+
+@njit(cache=True)
+def inscribed_cone_gains(axes, norms, radius, margin, rotation, out_axes, out_gamma, gains):
+    """``inscribed_axes`` then ``inscribed_gains`` of its cones into ``gains`` ``(n, 3,
+    3)`` (written only when every cone fits); returns ``inscribed_axes``'s answer."""
+    bad = inscribed_axes(axes, norms, radius, margin, rotation, out_axes, out_gamma)
+    if bad < 0:
+        inscribed_gains(out_axes, out_gamma, gains)
+    return bad
 
 
 @njit(cache=True)
@@ -172,5 +182,5 @@ def turned_share(axes, norms, mask, forces, directions, slack_force, slack):
     return weighted / total, slack_any
 
 
-__all__ = ["inscribed_axes", "inscribed_gains", "perpendicular", "tangent_gains",
-           "tangent_parts", "turned_share"]
+__all__ = ["inscribed_axes", "inscribed_cone_gains", "inscribed_gains", "perpendicular",
+           "tangent_gains", "tangent_parts", "turned_share"]

@@ -34,7 +34,7 @@ from .problem import AllocationProblem
 from .rates import rate_options
 from .result import Allocation, AllocationStatus, record
 from .socp_clarabel import BackendAnswer, ClarabelBackend
-from .socp_data import ConeRows, Linearization, inscribed_rows, sample_data
+from .socp_data import ConeRows, Linearization, inscribed_problem_rows, sample_data
 from .socp_penalty import PassAnswer, PenaltySettings, penalty_passes
 from .socp_rates import solve_with_rates
 from .statuses import CLARABEL_STATUS
@@ -259,21 +259,15 @@ class SOCPAllocator(Allocator):
         opts = self.config
         self._linearization = None
         self._passes = 1
-        cache: list[ConeRows] = []
+        if opts.cone == "inscribed":
+            rows = inscribed_problem_rows(problem, opts.margin)
+            return self._outcome(problem, rows, "inscribed cone").outcome
         cones_cache: list[InscribedCones] = []
 
-        def cones() -> InscribedCones:
+        def cones() -> InscribedCones:  # built only when some rope needs them
             if not cones_cache:
                 cones_cache.append(inscribed_cones(problem, opts.margin))
             return cones_cache[0]
-
-        def inscribed() -> ConeRows:  # built only when some rope needs it
-            if not cache:
-                cache.append(inscribed_rows(cones()))
-            return cache[0]
-
-        if opts.cone == "inscribed":
-            return self._outcome(problem, inscribed(), "inscribed cone").outcome
 
         self._passes = 0
 

@@ -34,7 +34,7 @@ forces, and an interior-point method stops somewhere inside it).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
@@ -258,9 +258,11 @@ class _Layout:
 
     def quadratic(self, weight: float) -> np.ndarray:
         """The diagonal of ``P`` ``(width,)``: ``weight`` on the force columns."""
-        diag = np.zeros(self.width)
-        diag[self.f0:] = weight
-        return diag
+        return np.array(self.quadratic_list(weight))
+
+    def quadratic_list(self, weight: float) -> list[float]:
+        """``quadratic(weight)`` as a list (what ``solver.update`` reads fastest)."""
+        return [0.0] * self.f0 + [float(weight)] * (self.width - self.f0)
 
     def lie_pattern(self) -> tuple[np.ndarray, np.ndarray]:
         """``(indices, indptr)`` of the upper triangle of ``P`` with each rope's 3 x 3 block
@@ -365,7 +367,7 @@ class ClarabelBackend:
             if lie:  # the ropes' lie changes every sample
                 update["P"] = layout.lie_values(data.quadratic, data.lie).tolist()
             elif data.quadratic != space.quadratic:
-                update["P"] = layout.quadratic(data.quadratic).tolist()
+                update["P"] = layout.quadratic_list(data.quadratic)
                 space.quadratic = data.quadratic
             if slacks and data.penalty != space.penalty:
                 update["q"] = layout.objective(data.penalty).tolist()
@@ -390,7 +392,7 @@ class ClarabelBackend:
         update: dict[str, object] = {"A": layout.nzval.tolist(), "b": layout.b.tolist()}
         quadratic = problem.tie_break * scale  # SampleData.quadratic
         if quadratic != space.quadratic:
-            update["P"] = layout.quadratic(quadratic).tolist()
+            update["P"] = layout.quadratic_list(quadratic)
             space.quadratic = quadratic
         if penalty is not None and penalty != space.penalty:
             update["q"] = layout.objective(penalty).tolist()
@@ -411,28 +413,31 @@ class ClarabelBackend:
             sol = solver.solve()
             solver.update(settings=self.settings())
             status, iterations = str(sol.status), iterations + int(sol.iterations)
-        # (10)'s multipliers are the first six of z: sliced before they become an array
-        return answer(np.array(sol.x), space.layout.f0, n, scale, penalty, status,
-                      iterations, float(sol.obj_val), first, sol.z[:6])
+        # (10)'s multipliers are the first six of z
+        return answer(sol.x, space.layout.f0, n, scale, penalty, status, iterations,
+                      float(sol.obj_val), first, sol.z[:6])
 
 
-def answer(x: np.ndarray, f0: int, n: int, scale: float, penalty: float | None, status: str,
-           iterations: int, value: float, retried_after: str | None = None,
-           prices: np.ndarray | None = None) -> BackendAnswer:
+def answer(x: Sequence[float] | np.ndarray | None, f0: int, n: int, scale: float,
+           penalty: float | None, status: str, iterations: int, value: float,
+           retried_after: str | None = None,
+           prices: Sequence[float] | np.ndarray | None = None) -> BackendAnswer:
     """A ``BackendAnswer`` from the scaled solution ``x`` (``t``, [``sigma``,] ``F`` from
-    column ``f0``) of ``n`` ropes at ``scale`` (``SampleData.scale``) with the slack
-    ``penalty`` (``None``: no slacks), the scaled optimal ``value`` and the multipliers
-    ``prices`` of (10) in Clarabel's sign (``q + A^T z = 0``); both backends read theirs
-    through it."""
-    if x is None or x.shape != (f0 + 3 * n,):
+    column ``f0``; a list as Clarabel gives it, or a flat array) of ``n`` ropes at
+    ``scale`` (``SampleData.scale``) with the slack ``penalty`` (``None``: no slacks), the
+    scaled optimal ``value`` and the multipliers ``prices`` ``(6,)`` of (10) in Clarabel's
+    sign (``q + A^T z = 0``); both backends read theirs through it. The few numbers are
+    scaled as Python floats before they become arrays (the same products)."""
+    if x is None or len(x) != f0 + 3 * n or getattr(x, "ndim", 1) != 1:
         return BackendAnswer(None, status, iterations, float("nan"), retried_after)
-    forces = x[f0:].reshape(n, 3) * scale
+    forces = np.array([v * scale for v in x[f0:]], dtype=float).reshape(n, 3)
     slacks = None
     if penalty is not None:
-        slacks = x[n:2 * n] * scale
-        value -= penalty * float(x[n:2 * n].sum())
-    if prices is not None:
-        prices = -np.array(prices, dtype=float)  # d(objective) / d(wrench)
+        sigma = np.array(x[n:2 * n], dtype=float)
+        slacks = sigma * scale
+        value -= penalty * float(sigma.sum())
+    if prices is not None:  # d(objective) / d(wrench)
+        prices = np.array([-float(v) for v in prices], dtype=float)
     return record(BackendAnswer, forces=forces, status=status, iterations=iterations,
                   cost=value * scale, retried_after=retried_after, slacks=slacks,
                   prices=prices)

@@ -42,8 +42,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cone_kernels import inscribed_gains, perpendicular, tangent_gains, tangent_parts
-from .cones import InscribedCones
+from .cone_kernels import (
+    inscribed_cone_gains,
+    inscribed_gains,
+    perpendicular,
+    tangent_gains,
+    tangent_parts,
+)
+from .cones import InscribedCones, inscribed_cones
 from .problem import AllocationProblem, cross_rows
 from .result import record
 from .socp_kernels import scaled_sample
@@ -181,6 +187,18 @@ def inscribed_rows(cones: InscribedCones) -> ConeRows:
     n = cones.axes.shape[0]
     gains = np.empty((n, 3, 3))
     inscribed_gains(cones.axes, cones.half_angles, gains)
+    return record(ConeRows, gains=gains, offsets=np.zeros((n, 3)))
+
+
+def inscribed_problem_rows(problem: AllocationProblem, margin: float) -> ConeRows:
+    """``inscribed_rows(inscribed_cones(problem, margin))`` in one compiled pass
+    (``allocation.cone_kernels.inscribed_cone_gains``); ``inscribed_cones`` raises its
+    error when no cone of positive width fits."""
+    n = problem.n
+    axes, gamma, gains = np.empty((n, 3)), np.empty(n), np.empty((n, 3, 3))
+    if inscribed_cone_gains(problem.axes, problem.axis_norms, problem.sphere_radius,
+                            float(margin), problem.rotation, axes, gamma, gains) >= 0:
+        return inscribed_rows(inscribed_cones(problem, margin))
     return record(ConeRows, gains=gains, offsets=np.zeros((n, 3)))
 
 
