@@ -197,11 +197,8 @@ def penalty_passes(problem: AllocationProblem, previous: np.ndarray | None,
                 return result(best, f"pass {k} stopped: {out.message}")
             best_lin = None
             return PenaltyResult(_with(out, iterations, out.message), None, k)
-        if answer.slacks is None:  # a pass without slacks
-            slacks, sigma = np.zeros(problem.n), 0.0
-        else:
-            slacks = answer.slacks
-            sigma = float(slacks[problem.mask].max(initial=0.0))
+        slacks = answer.slacks  # None: a pass without slacks (none pushed out of its cone)
+        sigma = 0.0 if slacks is None else float(slacks[problem.mask].max(initial=0.0))
         last = out.message
         if sigma <= tolerance:
             # its answer meets (10)-(13) and the bounds: the next tangent cones contain it,
@@ -233,7 +230,7 @@ def penalty_passes(problem: AllocationProblem, previous: np.ndarray | None,
                 break
         previous = out.forces
         prices = answer.prices
-        pushed = slacks > tolerance
+        pushed = None if slacks is None else slacks > tolerance
         penalty = min(penalty * settings.growth, settings.cap)
     if best is not None:
         return result(best, "pass limit reached" if auto else f"{limit} passes")
