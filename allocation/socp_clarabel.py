@@ -21,9 +21,11 @@ convex-concave passes, ``SampleData.penalty`` set) ``x = (t, sigma_1, ..., sigma
 The sparsity pattern depends only on ``n``: inactive ropes zero their coefficients (and
 get vacuous rows, see ``socp_data.SampleData``), unbounded ropes get the vacuous row
 ``0 t_i <= 1``, and both cone kinds fill the same ``3 x 3`` blocks. The solver is built on
-the first sample of a size (``setups`` counts it); every later sample of that size writes
-the numbers into a preallocated value vector, permutes it into CSC order through a
-precomputed index array and calls ``solver.update(A=nzval, b=b)``.
+the first sample of a size (``setups`` counts it); every later sample of that size
+(``ClarabelBackend.solve_problem``) scales the problem's numbers and writes them into a
+preallocated value vector, permutes it into CSC order through a precomputed index array
+(one compiled pass, ``socp_kernels.sample_fill``) and calls ``solver.update(A=nzval,
+b=b)`` with them as lists (which Clarabel reads fastest).
 
 The variable order, the row order and the explicit zeros are those cvxpy's canonicalisation
 produces for the ``socp_cvxpy`` program (``t`` first, as the objective names it first; a
