@@ -4,9 +4,9 @@ Pins: answers satisfy (10), their own cone AND the original (12)-(13) (inner
 approximations), bounds and the inactive mask; the inscribed optimum beats any forces
 inside the inscribed cone; the two backends agree bit for bit; convex-concave passes never
 raise the objective; infeasible wrenches are reported; bad options raise; the Clarabel
-workspace is built once per size and kind of program. The penalty passes themselves
-(reaching the exact optimum, infeasible starts, the stopping rule) are pinned in
-``test_socp_penalty``.
+workspace is built once per size and kind of program, and a kept one answers as a new one.
+The penalty passes themselves (reaching the exact optimum, infeasible starts, the stopping
+rule) are pinned in ``test_socp_penalty``.
 """
 
 from __future__ import annotations
@@ -194,6 +194,30 @@ def test_a_reset_allocator_answers_bit_for_bit_as_a_new_one(cvxpy_allocators, ba
         used.reset()
         again = used.solve(problem)
         fresh = SOCPAllocator(cone=cone, backend=backend).solve(problem)
+        np.testing.assert_array_equal(again.forces, fresh.forces)
+        assert again.iterations == fresh.iterations
+
+
+@pytest.mark.parametrize("cone", CONES)
+def test_a_kept_solver_answers_bit_for_bit_as_a_new_one(cone):
+    """A sample's numbers written into the solver kept from earlier samples of the size (the
+    bounds, the mask and a carrier cone among them) give the bits a solver built for that
+    problem gives."""
+    def problem(k, **kwargs):
+        return paper_problem(force=(0.8 * k, -0.5, LOAD_WEIGHT), torque=(0.1 * k, -0.2, 0.0),
+                             eta=(0.03 * k, 0.02, 0.4 * k), **kwargs)
+
+    cases = [problem(0), problem(1, max_force=60.0),
+             problem(2, active=np.array([True, False, True, True])),
+             problem(3, carrier_tilt=0.5, carrier_lift=20.0),
+             problem(4, max_force=60.0, carrier_tilt=0.4, carrier_lift=20.0,
+                     active=np.array([True, True, True, False]))]
+    kept = SOCPAllocator(cone=cone)
+    for case in cases + cases:  # the second round: every kind of program already set up
+        kept.reset()  # the same start as the new allocator's
+        again = kept.solve(case)
+        fresh = SOCPAllocator(cone=cone).solve(case)
+        assert again.found, again.message
         np.testing.assert_array_equal(again.forces, fresh.forces)
         assert again.iterations == fresh.iterations
 
