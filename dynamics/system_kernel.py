@@ -222,7 +222,7 @@ def derivative(x, wind_x, wind_y, wind_z, elastic, held, held_forces, rope_param
     return OK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _wind(kind, tk, h, fraction, k, gust, table):
     """The wind force ``(3,)`` as three floats at ``t = tk + fraction h`` of substep ``k``
     (``fraction`` 0, 1/2 or 1: RK4's stage times, the table's stages ``2 fraction``; a float,
@@ -251,42 +251,29 @@ def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, held, held_forces, 
     final state)."""
     size = x.shape[0]
     h = dt / substeps
-    k1, k2, k3, k4 = scratch[0], scratch[1], scratch[2], scratch[3]
     stage, cur, rope = scratch[4], scratch[5], scratch[6]
     for j in range(size):
         cur[j] = x[j]
     for k in range(substeps):
         tk = t + k * h
-        wx, wy, wz = _wind(wind_kind, tk, h, 0.0, k, gust, table)
-        if derivative(cur, wx, wy, wz, elastic, held, held_forces, rope_params, tie,
-                      body_params, inertias, rope, k1) != OK:
-            for j in range(size):  # a loop: a slice assignment compiles numba's shape-error
-                # formatting (seconds of first-run compilation)
-                out[j] = cur[j]
-            return GIMBAL
-        for j in range(size):
-            stage[j] = cur[j] + (0.5 * h) * k1[j]
-        wx, wy, wz = _wind(wind_kind, tk, h, 0.5, k, gust, table)
-        if derivative(stage, wx, wy, wz, elastic, held, held_forces, rope_params, tie,
-                      body_params, inertias, rope, k2) != OK:
-            for j in range(size):
-                out[j] = stage[j]
-            return GIMBAL
-        for j in range(size):
-            stage[j] = cur[j] + (0.5 * h) * k2[j]
-        if derivative(stage, wx, wy, wz, elastic, held, held_forces, rope_params, tie,
-                      body_params, inertias, rope, k3) != OK:
-            for j in range(size):
-                out[j] = stage[j]
-            return GIMBAL
-        for j in range(size):
-            stage[j] = cur[j] + h * k3[j]
-        wx, wy, wz = _wind(wind_kind, tk, h, 1.0, k, gust, table)
-        if derivative(stage, wx, wy, wz, elastic, held, held_forces, rope_params, tie,
-                      body_params, inertias, rope, k4) != OK:
-            for j in range(size):
-                out[j] = stage[j]
-            return GIMBAL
+        # the four stages in one loop, so that the derivative and the wind are compiled
+        # into one call site each: stage s evaluates at ``src`` (cur, then the stage state)
+        # into ``scratch[s]``, at the time fraction 0, 1/2, 1/2, 1 of the step
+        for s in range(4):
+            src = cur if s == 0 else stage
+            fraction = 0.0 if s == 0 else (1.0 if s == 3 else 0.5)
+            wx, wy, wz = _wind(wind_kind, tk, h, fraction, k, gust, table)
+            if derivative(src, wx, wy, wz, elastic, held, held_forces, rope_params, tie,
+                          body_params, inertias, rope, scratch[s]) != OK:
+                for j in range(size):  # a loop: a slice assignment compiles numba's
+                    # shape-error formatting (seconds of first-run compilation)
+                    out[j] = src[j]
+                return GIMBAL
+            if s < 3:
+                ks, step = scratch[s], (0.5 * h if s < 2 else h)
+                for j in range(size):
+                    stage[j] = cur[j] + step * ks[j]
+        k1, k2, k3, k4 = scratch[0], scratch[1], scratch[2], scratch[3]
         for j in range(size):
             cur[j] = cur[j] + (h / 6.0) * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
     for j in range(size):
