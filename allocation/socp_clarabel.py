@@ -220,8 +220,9 @@ class _Layout:
         self.nzval = np.empty(self.nnz)
         self.scratch = np.empty((5, max(n, 6)))
         """``sample_fill``'s rows: the scaled wrench, columns, upward values, bound gains
-        and bound values; ``scratch_gains`` ``(n, 4, 3)``: the scaled gains and offsets."""
-        self.scratch_gains = np.empty((n, 4, 3))
+        and bound values; ``scratch_gains`` ``(n, 3, 3)`` and ``scratch_offsets`` ``(n, 3)``:
+        the scaled gains and offsets."""
+        self.scratch_gains, self.scratch_offsets = np.empty((n, 3, 3)), np.empty((n, 3))
         self.q = np.zeros(self.width)
         self.q[:n] = 1.0
         self.cones = ([clarabel.ZeroConeT(6),
@@ -249,8 +250,8 @@ class _Layout:
                            rows.gains, rows.offsets, problem.arms,
                            problem.carrier_slope if carrier else 0.0,
                            problem.carrier_lift if carrier else 0.0, self.scratch,
-                           self.scratch_gains, self.starts, self.values, self.order,
-                           self.nzval, self.b)
+                           self.scratch_gains, self.scratch_offsets, self.starts,
+                           self.values, self.order, self.nzval, self.b)
 
     def objective(self, penalty: float | None) -> np.ndarray:
         """``q`` ``(width,)`` with the slack ``penalty`` (ignored without slacks)."""

@@ -42,6 +42,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from squadlift.geometry import read_only
+
 from .cone_kernels import (
     inscribed_cone_gains,
     inscribed_gains,
@@ -240,7 +242,7 @@ def linearization(problem: AllocationProblem, previous: np.ndarray | None,
     """
     n = problem.n
     if previous is not None and previous.shape == (n, 3):
-        points = np.ascontiguousarray(previous, dtype=float)
+        points = read_only(previous)  # as the allocator's answers (one compilation)
         perp, size, mags = np.empty((n, 3)), np.empty(n), np.empty(n)
         taut, directions = np.empty(n, dtype=np.bool_), np.empty((n, 3))
         every = tangent_parts(points, problem.axes, problem.axis_norms, slack_force,
@@ -277,6 +279,6 @@ def _perpendicular(problem: AllocationProblem, vectors: np.ndarray
     """The parts of ``vectors`` ``(n, 3)`` perpendicular to each ``a_i`` and their sizes
     ``(n,)`` (compiled: ``allocation.cone_kernels.perpendicular``)."""
     perp, size = np.empty((problem.n, 3)), np.empty(problem.n)
-    perpendicular(np.ascontiguousarray(vectors, dtype=float), problem.axes,
+    perpendicular(read_only(vectors), problem.axes,
                   problem.axis_norms, perp, size)
     return perp, size

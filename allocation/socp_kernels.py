@@ -97,18 +97,20 @@ def scaled_sample(force, wrench, mask, bounds, gains, offsets, out_wrench, colum
 
 @njit(cache=True)
 def sample_fill(force, wrench, mask, bounds, gains, offsets, arms, slope, lift, scratch,
-                scratch_gains, starts, values, order, nzval, b):
+                scratch_gains, scratch_offsets, starts, values, order, nzval, b):
     """``scaled_sample`` then ``clarabel_fill``: the problem's ``force``, ``wrench``,
     ``mask``, ``bounds`` and ``arms`` with the cone rows ``gains`` ``(n, 3, 3)`` and
     ``offsets`` ``(n, 3)`` (unscaled) written into ``nzval`` and ``b``; ``slope`` and
     ``lift`` are the carrier cone's ``tan(carrier_tilt)`` and ``carrier_lift`` (N, unscaled;
     ignored without the cone). ``scratch`` ``(5, >= max(n, 6))`` holds the scaled wrench,
-    columns, upward values, bound gains and bound values, ``scratch_gains`` ``(n, 4, 3)``
-    the scaled gains and offsets. Returns the scale."""
+    columns, upward values, bound gains and bound values, ``scratch_gains`` ``(n, 3, 3)``
+    and ``scratch_offsets`` ``(n, 3)`` the scaled gains and offsets (C-ordered, as the
+    arrays ``scaled_sample`` and ``clarabel_fill`` get from Python: one compilation each).
+    Returns the scale."""
     n = mask.shape[0]
     out_wrench, columns, upward = scratch[0, :6], scratch[1, :n], scratch[2, :n]
     bound_gain, bound_value = scratch[3, :n], scratch[4, :n]
-    out_gains, out_offsets = scratch_gains[:, :3, :], scratch_gains[:, 3, :]
+    out_gains, out_offsets = scratch_gains, scratch_offsets
     scale = scaled_sample(force, wrench, mask, bounds, gains, offsets, out_wrench, columns,
                           upward, bound_gain, bound_value, out_gains, out_offsets)
     clarabel_fill(arms, columns, bound_gain, out_gains, out_wrench, upward, bound_value,

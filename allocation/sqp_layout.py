@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from squadlift.geometry import read_only
+
 from .problem import AllocationProblem
 from .problem_geometry import equality_rows
 
@@ -28,9 +30,9 @@ RANK_TOLERANCE = 1e-9
 def equality_blocks(arms: np.ndarray) -> np.ndarray:
     """``A`` of (10) as ``(6, k, 3)`` for lever arms ``(k, 3)``: rows 0-2 sum the forces,
     rows 3-5 sum ``arm x F`` (a skew block per rope); compiled
-    (``problem_geometry.equality_rows``)."""
+    (``problem_geometry.equality_rows``, handed read-only arms as the problem's own)."""
     mat = np.empty((EQUALITY_ROWS, arms.shape[0], 3))
-    equality_rows(np.ascontiguousarray(arms, dtype=float), mat)
+    equality_rows(read_only(arms), mat)
     return mat
 
 

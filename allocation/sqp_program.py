@@ -245,7 +245,7 @@ class RopeProgram:
         jac = np.empty((meq + self.mineq, nv), order="F")  # as the driver's (one compile)
         program_gradient(self.layout.identity, np.ascontiguousarray(x), self.unit, self.cone_keep,
                          self.cone_weight, self.bounded, self.bound_weight, self.eps2,
-                         self.tie_break, np.zeros_like(jac), meq, np.empty(nv), grad, jac)
+                         self.tie_break, np.zeros(jac.shape), meq, np.empty(nv), grad, jac)
         rows = jac[meq:]
         rows[np.arange(k + kb, self.upward_end), np.arange(2, nv, 3)] = 1.0
         values = np.zeros(self.mineq)

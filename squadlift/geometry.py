@@ -5,6 +5,28 @@ from __future__ import annotations
 import numpy as np
 
 
+def read_only(arr: np.ndarray) -> np.ndarray:
+    """``arr`` as a C-contiguous float array that cannot be written (a read-only view of it
+    when it can).
+
+    Parameters
+    ----------
+    arr : ndarray
+        Any array.
+
+    Returns
+    -------
+    ndarray
+        The same numbers, read-only: a compiled kernel handed both these and an allocation
+        problem's own (read-only) arrays is compiled for one type, not two.
+    """
+    out = np.ascontiguousarray(arr, dtype=float)
+    if out.flags.writeable:
+        out = out.view()
+        out.setflags(write=False)
+    return out
+
+
 def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a x b`` row by row, with broadcasting (``(3,)`` against ``(n, 3)`` works).
 
