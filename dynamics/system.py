@@ -121,7 +121,8 @@ class CoupledSystem:
         for quad in quad_list:
             thrust, torque = quad.thrust_and_torque(np.eye(4))
             unmix.append(np.vstack([thrust[None, :], torque.T]))
-        self._unmix = _frozen(np.stack(unmix))  # (n, 4, 4)
+        # (n, 4, 4), C-ordered whatever n (the stacked blocks are not: one compilation)
+        self._unmix = _frozen(np.ascontiguousarray(np.stack(unmix)))
         rope_params = np.zeros((4, n))  # the kernel's rows: zeros for ideal ropes
         rope_params[kernel.MAX_SPEED_SQ] = [q.max_rotor_speed**2 for q in quad_list]
         if self._elastic:
@@ -189,8 +190,12 @@ class CoupledSystem:
                 or substeps < 1:
             raise ModelError("substeps", substeps, "must be an integer >= 1")
         x = self._state_vector(x)
-        self._hold(u)
-        return self._rk4(t, x, dt, int(substeps))
+        self._check_input(u)
+        # a writable copy of the (read-only) rotor speeds, as a closed loop hands its
+        # controller's buffer (one compilation of the kernel)
+        return self._advance(t, x, dt, int(substeps), np.array(u.rotor_speeds_sq),
+                             self._zero_forces if u.rope_forces is None else u.rope_forces,
+                             u.rope_intact.astype(float), u.motor_ok.astype(float))
 
     def advance(self, t: float, x: np.ndarray, dt: float, rotor_speeds_sq: np.ndarray,
                 rope_forces: np.ndarray | None, rope_intact: np.ndarray | None,
@@ -214,9 +219,8 @@ class CoupledSystem:
             rope_forces = view
         intact = ones if rope_intact is None else rope_intact.astype(float)
         motor = ones if motor_ok is None else motor_ok.astype(float)
-        kernel.hold(rotor_speeds_sq, rope_forces, intact, motor, self._elastic,
-                    self._rope_params, self._unmix, self._weight, self._held, self._held_forces)
-        return self._rk4(t, x, dt, substeps, out)
+        return self._advance(t, x, dt, substeps, rotor_speeds_sq, rope_forces, intact, motor,
+                             out)
 
     def _wind_table(self, t: float, dt: float, substeps: int) -> np.ndarray:
         """The wind force at each RK4 stage time ``(substeps, 3, 3)`` for a wind that is not a
@@ -237,15 +241,20 @@ class CoupledSystem:
                              f"t={t:g} s (unstable: reduce dt or raise substeps)")
         return out
 
-    def _rk4(self, t: float, x: np.ndarray, dt: float, substeps: int,
-             out: np.ndarray | None = None) -> np.ndarray:
+    def _advance(self, t: float, x: np.ndarray, dt: float, substeps: int,
+                 rotor_speeds_sq: np.ndarray, rope_forces: np.ndarray, intact: np.ndarray,
+                 motor: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The input held (``kernel.hold``) and ``substeps`` RK4 steps (``kernel.rk4``), in
+        one compiled call (``kernel.advance``), into ``out`` (a new array when ``None``)."""
         if out is None:
             out = np.empty_like(x)
         table = self._no_table if self._wind_kind != kernel.TABLE else \
             self._wind_table(t, dt, substeps)
-        code = kernel.rk4(t, x, dt, substeps, self._wind_kind, self._gust, table, self._elastic,
-                          self._held, self._held_forces, self._rope_params, self.tie_points,
-                          self._body_params, self._inertias, self._scratch, out)
+        code = kernel.advance(rotor_speeds_sq, rope_forces, intact, motor, self._unmix,
+                              self._weight, t, x, dt, substeps, self._wind_kind, self._gust,
+                              table, self._elastic, self._held, self._held_forces,
+                              self._rope_params, self.tie_points, self._body_params,
+                              self._inertias, self._scratch, out)
         return out if code == kernel.OK else self._checked(code, out, t, dt)
 
     def tie_points_world(self, x: np.ndarray | SystemState) -> tuple[np.ndarray, np.ndarray]:

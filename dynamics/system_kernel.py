@@ -53,7 +53,7 @@ NO_WIND, GUST, TABLE = 0, 1, 2
 the force at each stage time."""
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def hold(rotor_speeds_sq, rope_forces, intact, motor, elastic, rope_params, unmix, weight,
          held, held_forces):
     """Digest one sample's input (zero-order hold) into the rows of ``held`` (module
@@ -241,7 +241,7 @@ def _wind(kind, tk, h, fraction, k, gust, table):
     return 0.0, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, held, held_forces, rope_params, tie,
         body_params, inertias, scratch, out):
     """``substeps`` classic RK4 steps of ``dt / substeps`` from ``x`` into ``out``, the input
@@ -282,3 +282,15 @@ def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, held, held_forces, 
         if not math.isfinite(cur[j]):
             return NOT_FINITE
     return OK
+
+
+@njit(cache=True)
+def advance(rotor_speeds_sq, rope_forces, intact, motor, unmix, weight, t, x, dt, substeps,
+            wind_kind, gust, table, elastic, held, held_forces, rope_params, tie, body_params,
+            inertias, scratch, out):
+    """``hold`` then ``rk4`` in one compiled call (each argument handed once): one step of
+    the plant from one sample's input. Returns ``rk4``'s code."""
+    hold(rotor_speeds_sq, rope_forces, intact, motor, elastic, rope_params, unmix, weight,
+         held, held_forces)
+    return rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, held, held_forces,
+               rope_params, tie, body_params, inertias, scratch, out)
