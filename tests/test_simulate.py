@@ -253,6 +253,46 @@ def test_with_numba_disabled_the_same_numerics_run_as_python_and_agree(rope):
                                rtol=1e-9, atol=1e-9)
 
 
+_SPECIALISATIONS = """
+import json, sys, warnings
+warnings.simplefilter("ignore")
+from numba.core.registry import CPUDispatcher
+from studies.loop.closed_loop import simulate
+from studies.loop.comparison import DEFAULT_ALLOCATORS
+from studies.scenario import Scenario
+paper = Scenario.paper().with_values({"simulation.duration": 0.1})
+elastic = paper.with_values({"rope.model": "elastic", "rope.stiffness": 20.0,
+                             "rope.damping": 5.0})
+for scenario in (paper, elastic):
+    for spec in DEFAULT_ALLOCATORS:
+        simulate(scenario, spec)
+seen, more = set(), {}
+for name, module in list(sys.modules.items()):
+    if name.split(".")[0] not in ("allocation", "control", "dynamics", "squadlift", "studies"):
+        continue
+    for obj in list(vars(module).values()):
+        if isinstance(obj, CPUDispatcher) and id(obj) not in seen:
+            seen.add(id(obj))
+            if len(obj.signatures) > 1:
+                more[obj.py_func.__module__ + "." + obj.py_func.__name__] = [
+                    str(sig) for sig in obj.signatures]
+print(json.dumps(more))
+"""
+
+
+def test_every_kernel_a_run_calls_is_compiled_for_one_type_of_arguments():
+    """A kernel handed arrays of other layouts or writability on different paths is
+    compiled (and cached) once per type: each costs its compile on a machine's first run.
+    The loop and every default allocator, on ideal and elastic ropes, keep to one."""
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _SPECIALISATIONS], capture_output=True,
+                         text=True, check=True)
+    assert json.loads(out.stdout) == {}
+
+
 def test_a_run_gives_the_same_numbers_whatever_blas_threads_the_caller_allows():
     """A study's workers run with one BLAS thread; a run in the caller's process must give
     their numbers (SLSQP's BLAS calls sum in another order on more threads, and after a
