@@ -72,15 +72,19 @@ def _limit_thrust(thrust, min_lift, tan_tilt, max_thrust, clamped):
         thrust[i, 2] = zc
 
 
-def slew_limit(command: np.ndarray, previous: np.ndarray, max_step: float) -> np.ndarray:
+def slew_limit(command: np.ndarray, previous: np.ndarray, max_step: float,
+               scale: np.ndarray | None = None) -> np.ndarray:
     """Limit how far each roll and pitch command moves in one sample, in place.
 
     The attitude command goes through a second-order filter (25 rad/s) into a loop whose
-    authority is ~16 rad/s^2: a command STEP of more than a few hundredths of a radian
-    saturates the rotors (the filter asks ``w^2`` times the step), and a saturated attitude
-    loop overshoots whatever tilt the envelope allowed. A ramp of slope ``r`` asks at most
-    about ``r w`` instead, so bounding the command's rate keeps the loop inside its
-    authority and the vehicle inside the envelope.
+    authority is ~16 rad/s^2 at hover: a command STEP of more than a few hundredths of a
+    radian saturates the rotors (the filter asks ``w^2`` times the step), and a saturated
+    attitude loop overshoots whatever tilt the envelope allowed. A ramp of slope ``r`` asks
+    at most about ``r w`` instead, so bounding the command's rate keeps the loop inside its
+    authority and the vehicle inside the envelope. That authority grows with the thrust (below
+    half the rotors' total, each rotor's room to slow down is a quarter of it), so the closed
+    loop passes each vehicle's thrust over its weight as ``scale``: a carrier pulling a rope
+    turns faster than one whose rope is near slack.
 
     Parameters
     ----------
@@ -89,7 +93,9 @@ def slew_limit(command: np.ndarray, previous: np.ndarray, max_step: float) -> np
     previous : ndarray, shape (n, 3)
         Last sample's (limited) commands.
     max_step : float
-        The largest change per sample (rad), ``math.inf`` for none.
+        The largest change per sample (rad) at ``scale`` 1, ``math.inf`` for none.
+    scale : ndarray, shape (n,), optional
+        Each row's multiple of ``max_step`` (> 0); ``None``: 1 for every row.
 
     Returns
     -------
@@ -97,19 +103,21 @@ def slew_limit(command: np.ndarray, previous: np.ndarray, max_step: float) -> np
         Which rows were limited.
     """
     limited = np.zeros(command.shape[0], dtype=np.bool_)
+    rows = np.ones(command.shape[0]) if scale is None else np.asarray(scale, dtype=float)
     if max_step < math.inf:
-        _slew_limit(command, previous, float(max_step), limited)
+        _slew_limit(command, previous, float(max_step), rows, limited)
     return limited
 
 
 @njit(cache=True)
-def _slew_limit(command, previous, max_step, limited):
-    """``slew_limit`` with ``max_step`` finite: the limited rows OR-ed into ``limited``
-    ``(n,)``, ``command`` in place."""
+def _slew_limit(command, previous, max_step, scale, limited):
+    """``slew_limit`` with ``max_step`` finite: row ``i`` moves at most ``max_step *
+    scale[i]``; the limited rows OR-ed into ``limited`` ``(n,)``, ``command`` in place."""
     for i in range(command.shape[0]):
+        bound = max_step * scale[i]
         for c in range(2):
             step = command[i, c] - previous[i, c]
-            bounded = min(max(step, -max_step), max_step)
+            bounded = min(max(step, -bound), bound)
             limited[i] = limited[i] or bounded != step
             command[i, c] = previous[i, c] + bounded
 

@@ -83,9 +83,10 @@ class ThrustEnvelope:
       altitude (the Section 7 quad-rotors hover at ~27 N of ~80 N).
     - ``max_thrust``: largest ``|Phi|`` (N), the rotors' total thrust ``4 B_o w_max^2``;
       ``inf`` leaves the magnitude to the rotor saturation.
-    - ``max_tilt_rate``: largest rate (rad/s) of the roll and pitch commands
+    - ``max_tilt_rate``: largest rate (rad/s) of the roll and pitch commands at hover thrust
       (``control.envelope.slew_limit``) once ``QuadController.limit_tilt_rate`` engages it;
-      ``inf`` for none.
+      each vehicle's bound is that times its thrust ``|Phi|`` over its weight (its torque
+      authority grows with its thrust); ``inf`` for none.
     - ``max_position_error``: the largest horizontal position error (m) the proportional term
       of (26) sees once ``QuadController.limit_tilt_rate`` engages the limits
       (``control.envelope.limit_position_error``); while they are engaged the adaptive
@@ -328,7 +329,8 @@ class QuadController:
     def limit_tilt_rate(self, on: bool = True) -> None:
         """Engage the envelope's limits of a saturated loop from the next ``update`` on
         (``on``) or release them: the roll and pitch commands' rate within
-        ``envelope.max_tilt_rate``, the horizontal error of the proportional term within
+        ``envelope.max_tilt_rate`` times each vehicle's thrust over its weight, the
+        horizontal error of the proportional term within
         ``envelope.max_position_error``, and no learning on a sample the envelope clipped
         (a failure response engages them at detection: in nominal flight they only add
         lag)."""

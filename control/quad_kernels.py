@@ -314,7 +314,8 @@ def _control(quads, refs, force, yaw, filter_value, filter_rate, work, layout, e
     command, last = vectors[COMMAND], vectors[LAST_COMMAND]
     _attitude_command(thrust_vec, yaw, trig, filter_value, command, thrust)
     if engaged and params[MAX_STEP] < math.inf:
-        _slew_limit(command, last, params[MAX_STEP], clamped)
+        # the step at hover thrust, scaled by each vehicle's thrust (its torque authority)
+        _slew_limit(command, last, params[MAX_STEP] / weight, thrust, clamped)
     value, rate, accel = vectors[ETA_R], vectors[ETA_R + 1], vectors[ETA_R + 2]
     for i in range(n):  # loops, not slice assignments (see dynamics.system_kernel.rk4)
         for c in range(3):

@@ -66,6 +66,36 @@ def test_the_command_slew_limit_bounds_every_step():
     assert command[:, 2].tolist() == [1.0, 0.0, 2.0]  # the yaw is not the envelope's
 
 
+def test_the_slew_limit_gives_each_row_its_multiple_of_the_step():
+    previous = np.zeros((3, 3))
+    command = np.full((3, 3), 0.5)
+    active = slew_limit(command, previous, 0.02, scale=np.array([1.0, 2.0, 100.0]))
+    assert active.tolist() == [True, True, False]
+    assert command[:, :2].tolist() == [[0.02, 0.02], [0.04, 0.04], [0.5, 0.5]]
+
+
+def test_a_carrier_pulling_a_rope_turns_its_command_faster_than_one_at_hover():
+    """With the limits engaged, the roll/pitch command of each vehicle moves at most
+    max_tilt_rate dt times its thrust over its weight: a survivor whose rope lifts 20 N
+    (thrust about twice its weight) gets about twice the step of one with a slack rope."""
+    model = paper_quad()
+    rate, dt = 1.0, 0.02
+    at, rest = np.zeros((2, 3)), np.zeros((2, 3))
+    reference = FilteredCommand(np.array([[5.0, 0.0, 0.0], [5.0, 0.0, 0.0]]), rest, rest)
+    rope = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 20.0]])  # on the load: the second lifts it
+    ctl = QuadController(model, QuadGains(), 2, dt,
+                         adaptive_params=(AdaptiveParams(enabled=False),
+                                          AdaptiveParams(enabled=False)),
+                         envelope=ThrustEnvelope(max_tilt=0.55, max_tilt_rate=rate))
+    ctl.reset(at, rest, rest, rest)
+    ctl.limit_tilt_rate()
+    cmd = ctl.update(at, rest, rest, rest, reference, rope, 0.0)
+    weight = model.mass * model.gravity
+    steps = np.abs(cmd.attitude_command[:, 1])  # the pitch toward +x, from level
+    assert steps == pytest.approx(rate * dt * cmd.thrust / weight)
+    assert steps[1] > 1.8 * steps[0]
+
+
 @settings(max_examples=200, deadline=None)
 @given(arrays(float, (5, 3), elements=finite), arrays(float, (5, 3), elements=finite),
        st.floats(0.05, 5.0))
@@ -254,6 +284,23 @@ def test_a_short_cut_is_recovered_with_the_response_and_lost_without_it():
     assert bare["outcome"] != "recovered"
     assert bare["survivor_tilt_max"] > 0.6
     assert bare["summary"]["transition_samples"] == 0
+
+
+@pytest.mark.slow
+def test_an_elastic_rectangle_cut_is_flown_through_at_thrust_scaled_tilt_rates():
+    """The 6-rope rectangle on elastic ropes (100 N/m), rope 5 cut at 20 s, qp on DAQP: each
+    survivor's roll/pitch command moves at up to 1 rad/s times its thrust over its weight.
+    With the same 1 rad/s for every vehicle the survivors sat at that bound after the cut,
+    their ropes' stretch (1 N per cm) went with their lag, and the load swung 2.2 m."""
+    cut = Scenario.paper().with_values({
+        "load.layout": "rectangle", "load.count": 6, "simulation.duration": 30.0,
+        "rope.model": "elastic", "rope.stiffness": 100.0, "allocation.force_limit": "thrust",
+        "failures": [{"agent": 4, "time": 20.0, "detection_delay": 0.0}]})
+    result = simulate(cut, "qp:backend=daqp")
+    metrics = failure_metrics(result.timeseries, cut.failures, cut.n, scenario=cut)
+    assert metrics["outcome"] == "recovered", metrics
+    assert metrics["pos_err_peak"] < 1.0
+    assert metrics["survivor_tilt_max"] <= cut.quad_control.max_tilt
 
 
 def test_the_survivability_map_shows_how_much_of_the_wrench_the_prioritised_answer_gives():

@@ -129,10 +129,13 @@ class QuadControlSection(Section):
             "keeps every thrust vector within it (and within the rotors' total thrust)")
     max_tilt_rate: float = param(
         1.0, above=0.0,
-        why="not given: rad/s; the envelope's bound on the roll/pitch command rate from a "
-            "failure's detection on: the 25 rad/s attitude filter turns a ramp of slope r "
-            "into ~25 r rad/s^2 and the rotors give ~16 (a command step saturates them); 2 "
-            "and 3 rad/s let a survivor overshoot to 1 rad in the short cut of the tests")
+        why="not given: rad/s at hover thrust; the envelope's bound on the roll/pitch "
+            "command rate from a failure's detection on, times each vehicle's thrust over "
+            "its weight (its torque authority): the 25 rad/s attitude filter turns a ramp of "
+            "slope r into ~25 r rad/s^2 and the rotors give ~16 at hover (a command step "
+            "saturates them); 2 and 3 rad/s for every vehicle let a survivor whose rope is "
+            "near slack overshoot to 1 rad in the short cut of the tests, and 1 rad/s for "
+            "every vehicle left the elastic rectangle's loaded survivors at the bound")
     max_position_error: float = param(
         0.4, above=0.0,
         why="not given: m; from a failure's detection on, the proportional term of (26) sees "
