@@ -21,6 +21,7 @@ from control.transition import PEAK_ACCELERATION, blend, min_jerk, transition_du
 from studies.errors import DivergenceError, ScenarioError
 from studies.failure import FailureSpec, SurvivabilityGrid, failure_metrics, survivability
 from studies.loop import simulate
+from studies.loop.plant import failure_masks
 from studies.scenario import Scenario
 from tests.quad_plant import paper_quad
 
@@ -301,6 +302,47 @@ def test_an_elastic_rectangle_cut_is_flown_through_at_thrust_scaled_tilt_rates()
     assert metrics["outcome"] == "recovered", metrics
     assert metrics["pos_err_peak"] < 1.0
     assert metrics["survivor_tilt_max"] <= cut.quad_control.max_tilt
+
+
+def test_a_released_motor_loss_lets_go_of_its_rope_at_the_detection():
+    """failure_response.release: a carrier whose motors stopped keeps its rope until its
+    failure is detected, then its rope transmits nothing (a release hook); off, it stays
+    tied; a cut rope is cut from the event on either way."""
+    base = Scenario.paper().with_values({"failures": [
+        {"agent": 0, "time": 1.0, "kind": "motor_loss", "detection_delay": 0.5},
+        {"agent": 2, "time": 1.0, "kind": "rope_cut", "detection_delay": 0.5}]})
+    for release in (False, True):
+        s = base.with_values({"failure_response.release": release})
+        for t, rope_0 in ((0.9, True), (1.2, True), (1.6, not release)):
+            intact, motor, active = failure_masks(s, t)
+            assert intact.tolist() == [rope_0, True, t < 1.0, True], (release, t)
+            assert motor.tolist() == [t < 1.0, True, True, True]
+            assert active.tolist() == [t < 1.5, True, t < 1.5, True]
+
+
+@pytest.mark.slow
+def test_a_released_carrier_falls_clear_and_the_elastic_rectangle_is_flown_through():
+    """The 6-rope rectangle on elastic ropes, rope 1's carrier loses its motors at 20 s, qp
+    on DAQP: tied, it falls past the load and its rope catches it below (tens of newtons, the
+    load swings metres); released at the detection, the survivors fly a rope cut."""
+    def run(release: bool) -> dict:
+        s = Scenario.paper().with_values({
+            "load.layout": "rectangle", "load.count": 6, "simulation.duration": 28.0,
+            "rope.model": "elastic", "rope.stiffness": 100.0,
+            "allocation.force_limit": "thrust", "failure_response.release": release,
+            "failures": [{"agent": 0, "time": 20.0, "kind": "motor_loss",
+                          "detection_delay": 0.0}]})
+        try:
+            result, diverged = simulate(s, "qp:backend=daqp"), False
+        except DivergenceError as exc:
+            result, diverged = exc.partial, True
+        return failure_metrics(result.timeseries, s.failures, s.n, scenario=s,
+                               diverged=diverged)
+    tied, released = run(False), run(True)
+    assert tied["outcome"] != "recovered" and tied["pos_err_peak"] > 5.0
+    assert released["outcome"] == "recovered", released
+    assert released["pos_err_peak"] < 1.0
+    assert released["survivor_tension_peak"] < tied["survivor_tension_peak"] / 3
 
 
 def test_the_survivability_map_shows_how_much_of_the_wrench_the_prioritised_answer_gives():

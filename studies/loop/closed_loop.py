@@ -192,7 +192,8 @@ class ClosedLoop:
                                           s.allocation_priority(), lie_weight=self._lie)
         response = s.failure_response
         self._carried, self._parked, self._tied, self._spent = None, None, None, None
-        if response.uses("dead_weight") and s.rope.model == "elastic":
+        if response.uses("dead_weight") and s.rope.model == "elastic" \
+                and not response.uses("release"):  # a released carrier pulls nothing
             tied = np.zeros(s.n, dtype=bool)
             for event in s.failures:
                 tied[event.agent] = event.kind == "motor_loss"

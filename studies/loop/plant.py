@@ -15,12 +15,15 @@ from ..scenario.model import Scenario
 
 class FailureSchedule:
     """The scenario's failure events as masks over time: what the plant suffers (a cut rope
-    transmits nothing, a quad-rotor whose motors stopped gives no thrust and pulls nothing)
-    and which agents the allocator still counts on (after each event's detection delay)."""
+    transmits nothing, a quad-rotor whose motors stopped gives no thrust and pulls nothing,
+    and with ``failure_response.release`` its rope is released at the detection) and which
+    agents the allocator still counts on (after each event's detection delay)."""
 
     def __init__(self, scenario: Scenario):
         self.n = scenario.n
         self.events = tuple(scenario.failures)
+        self.release = scenario.failure_response.uses("release")
+        """A motor loss's rope is released at its detection (``failure_response.release``)."""
         self._last: tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
 
     def masks(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -34,6 +37,8 @@ class FailureSchedule:
                 (intact if event.kind == "rope_cut" else motor)[event.agent] = False
             if t >= event.time + event.detection_delay:
                 active[event.agent] = False
+                if self.release and event.kind == "motor_loss":
+                    intact[event.agent] = False  # released at the load: it falls clear
         for mask in (intact, motor, active):
             mask.setflags(write=False)
         self._last = (t, (intact, motor, active))
