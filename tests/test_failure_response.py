@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from allocation import make_allocator
 from control.adaptive import AdaptiveParams
 from control.command import FilteredCommand, FilterSpec
 from control.envelope import limit_position_error, limit_thrust, slew_limit, tilt_of
@@ -21,7 +22,9 @@ from control.transition import PEAK_ACCELERATION, blend, min_jerk, transition_du
 from studies.errors import DivergenceError, ScenarioError
 from studies.failure import FailureSpec, SurvivabilityGrid, failure_metrics, survivability
 from studies.loop import simulate
+from studies.loop.closed_loop import ClosedLoop
 from studies.loop.plant import failure_masks
+from studies.loop.timer import StageTimer
 from studies.scenario import Scenario
 from tests.quad_plant import paper_quad
 
@@ -302,6 +305,24 @@ def test_an_elastic_rectangle_cut_is_flown_through_at_thrust_scaled_tilt_rates()
     assert metrics["outcome"] == "recovered", metrics
     assert metrics["pos_err_peak"] < 1.0
     assert metrics["survivor_tilt_max"] <= cut.quad_control.max_tilt
+
+
+def test_a_survivors_small_move_at_a_cut_takes_the_time_its_budget_needs():
+    """Rope 1 cut on elastic ropes: the survivors' new anchors differ from their old ones by
+    the stretch of their new tensions (centimetres) and by the turn of their directions;
+    each transition lasts what its acceleration budget needs, down to 0.2 s, not a second."""
+    cut = Scenario.paper().with_values({
+        "rope.model": "elastic", "rope.stiffness": 100.0, "allocation.force_limit": "thrust",
+        "simulation.duration": 1.0,
+        "failures": [{"agent": 0, "time": 0.5, "detection_delay": 0.0}]})
+    loop = ClosedLoop.build(cut, make_allocator("sqp"))
+    x, timer = loop.start(), StageTimer(50)
+    for k in range(30):  # to 0.6 s, past the detection
+        _, x = loop.sample(k, x, timer)
+    durations = loop.generator.transition_durations[1:]
+    assert loop.generator.transition_active
+    assert durations.min() < 0.6
+    assert np.all(durations >= cut.failure_response.transition_min_duration)
 
 
 def test_a_released_motor_loss_lets_go_of_its_rope_at_the_detection():

@@ -224,8 +224,11 @@ class FailureResponseSection(Section):
         why="not given: the transition may use half of a survivor's horizontal acceleration "
             "room inside the envelope (the rest is the position loop's)")
     transition_min_duration: float = param(
-        1.0, min=0.0, why="s; not given: no transition shorter than 1 s (a 1 m move at "
-                          "5.8 m/s^2 peak)")
+        0.2, min=0.0,
+        why="s; not given: 0.2 s, so that the acceleration budget sets a survivor's "
+            "duration (a cut's centimetres of stretch on elastic ropes take 0.2-0.4 s); a "
+            "1 s floor held them for a second: the elastic paper layout recovered 6 of 30 "
+            "runs over seeds 0-2 with it and 9 of 30 without, median peak 2.79 -> 2.42 m")
     min_budget: float = param(
         0.5, above=0.0, why="m/s^2; not given: the budget of a survivor whose rope uses up "
                             "its envelope, so that its transition still ends (in ~8 s for 5 m)")
