@@ -262,8 +262,9 @@ class FailureResponseSection(Section):
     release: bool = param(
         False, why="at a motor loss's detection the failed carrier's rope is released at its "
                    "tie point (a release hook): it falls clear instead of hanging from the "
-                   "load. Off by default: on elastic ropes the falling carrier's rope "
-                   "otherwise catches it below the load at ~27 m/s (hundreds of N)")
+                   "load. Off by default: a motor loss keeps the carrier tied (the paper's "
+                   "vehicles have no hook), and on elastic ropes its rope then catches it "
+                   "below the load at ~27 m/s (hundreds of N)")
     carrier: bool = param(
         True, why="after detection the allocation keeps each survivor's rope force inside its "
                   "carrier cone: the static tilt atan(|F_h| / (m_q g + F_z)) that holds it "
