@@ -225,6 +225,8 @@ def test_the_flyable_response_is_every_scenarios_default():
     ({"failure_response.strategy": "pray"}, "failure_response.strategy"),
     ({"failure_response.transition_budget": 0.0}, "failure_response.transition_budget"),
     ({"failure_response.transition_budget": 1.5}, "failure_response.transition_budget"),
+    ({"failure_response.trim_time": 0.0}, "failure_response.trim_time"),
+    ({"failure_response.trim_limit": -1.0}, "failure_response.trim_limit"),
     ({"failure_response.transition_min_duration": -1.0},
      "failure_response.transition_min_duration"),
     ({"failure_response.envelope": "yes"}, "failure_response.envelope"),
@@ -323,6 +325,25 @@ def test_a_survivors_small_move_at_a_cut_takes_the_time_its_budget_needs():
     assert loop.generator.transition_active
     assert durations.min() < 0.6
     assert np.all(durations >= cut.failure_response.transition_min_duration)
+
+
+@pytest.mark.slow
+def test_the_tension_trim_brings_the_survivors_pull_toward_their_allocation():
+    """failure_response.trim on elastic ropes: the runs agree until the detection; after it,
+    each survivor's rope length follows the integral of its tension error, and the measured
+    tensions are closer to the allocated sizes than without it."""
+    cut = Scenario.paper().with_values({
+        "rope.model": "elastic", "rope.stiffness": 100.0, "allocation.force_limit": "thrust",
+        "simulation.duration": 8.0,
+        "failures": [{"agent": 0, "time": 4.0, "detection_delay": 0.0}]})
+    runs = {trim: simulate(cut.with_values({"failure_response.trim": trim}), "sqp").timeseries
+            for trim in (False, True)}
+    clocks = ["alloc_time", "control_time", "dynamics_time"]  # wall-clock timings
+    before = [ts[ts.t < 4.0].drop(columns=clocks) for ts in runs.values()]
+    assert before[0].equals(before[1])
+    gap = {trim: np.mean([np.abs(ts[f"T{i}"] - ts[f"F{i}"])[ts.t >= 4.5].mean()
+                          for i in (2, 3, 4)]) for trim, ts in runs.items()}
+    assert gap[True] < 0.95 * gap[False]
 
 
 def test_a_released_motor_loss_lets_go_of_its_rope_at_the_detection():

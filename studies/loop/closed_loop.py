@@ -107,6 +107,9 @@ class ClosedLoop:
     """The run's problem with the survivors' carrier cone (``failure_response.carrier``),
     used once a failure is detected; ``None`` when the part is off."""
     _held: np.ndarray | None = None
+    _trim: np.ndarray | None = None
+    """``(n,)`` m added to each rope length of (16) after detection on elastic ropes, the
+    integral of its tension error (``failure_response.trim``), or ``None`` when it is off."""
     _counted: np.ndarray | None = None
     _parked: np.ndarray | None = None
     _tied: np.ndarray | None = None
@@ -192,6 +195,8 @@ class ClosedLoop:
                                           s.allocation_priority(), lie_weight=self._lie)
         response = s.failure_response
         self._carried, self._parked, self._tied, self._spent = None, None, None, None
+        self._trim = (np.zeros(s.n) if response.uses("trim") and s.rope.model == "elastic"
+                      and s.failures else None)
         if response.uses("dead_weight") and s.rope.model == "elastic" \
                 and not response.uses("release"):  # a released carrier pulls nothing
             tied = np.zeros(s.n, dtype=bool)
@@ -283,6 +288,8 @@ class ClosedLoop:
         refs, _ = self.command(x, rot, cmd, forces)
         lap(clock())
         applied = self.plant.forces(t, x, forces)
+        if self._trim is not None and active is not None and not active.all():
+            self._trim_lengths(forces, applied, active)
         speeds_sq = self.quads(x, refs, applied, forces)
         lap(clock())
         x_next = self.plant.step(t, x, self._dt, speeds_sq, forces, self._next)
@@ -292,6 +299,19 @@ class ClosedLoop:
         sample.applied, sample.active = applied, active
         sample.transition = self.generator.transition_active
         return sample, x_next
+
+    def _trim_lengths(self, forces: np.ndarray, applied: np.ndarray,
+                      active: np.ndarray) -> None:
+        """The tension trim after a detection (elastic ropes): each survivor's rope length
+        grows by ``dt / trim_time`` of its tension error, allocated ``|F_i|`` less measured
+        ``|T_i|`` ``(n, 3)`` each, in metres of stretch (``1 / k``), within ``trim_limit``.
+        A carrier that flies off its reference along its rope pulls the wrong force by
+        ``k`` per metre; the trim moves its reference until it pulls what it was asked."""
+        response = self.scenario.failure_response
+        error = (np.sqrt(np.einsum("ij,ij->i", forces, forces))
+                 - np.sqrt(np.einsum("ij,ij->i", applied, applied)))
+        self._trim += (self._dt / response.trim_time) * self.compliance * error * active
+        np.clip(self._trim, -response.trim_limit, response.trim_limit, out=self._trim)
 
     def _see(self, x: np.ndarray) -> None:
         """Make ``x`` the state the stages read: its load ``(12,)`` and quad-rotor ``(n, 12)``
@@ -425,6 +445,8 @@ class ClosedLoop:
                 sizes = realised_tensions(arms, quads, x[:3] + arms, *self._asked, sizes,
                                           active, self._realise, self._bound)
             lengths = self.rest_length + self.compliance * sizes
+            if self._trim is not None:  # the tension trim (after a detection)
+                lengths = lengths + self._trim
         if self._parked is not None:  # failed agents clear the survivors' space
             lengths = lengths + self._parked
         v_position, v_attitude = self._pseudo_rows if cmd is self._cmd else (cmd[3], cmd[4])

@@ -298,6 +298,21 @@ class FailureResponseSection(Section):
             "rectangle 30 N from the start recovered 63 of 72 cuts against 50 with 1 N, and "
             "10 N 47 (at a fixed 1.15 m threshold); from the start it also lagged the intact "
             "maneuver's gusts, so it waits for the detection")
+    trim: bool = param(
+        False, why="elastic ropes: after detection each survivor's rope length of (16) is "
+                   "trimmed by the integral of its tension error (allocated minus measured "
+                   "size, in metres of stretch), so that a carrier flying off its reference "
+                   "along its rope still pulls what it was asked. Off by default until it is "
+                   "checked beyond the paper layout (there: 14 of 30 elastic runs recovered "
+                   "over seeds 0-2 with it, 9 without)")
+    trim_time: float = param(
+        1.0, above=0.0,
+        why="s; not given: the trim's integral time (1 m of stretch error trimmed in 1 s); "
+            "on the elastic paper layout 0.75-1 s recovered 7-8 of 12 runs, 0.5 s 0 and "
+            "2 s 2 (the trim then fights the position loops, or lags the cut)")
+    trim_limit: float = param(
+        0.5, above=0.0, why="m; not given: the most a rope length is trimmed (50 N of "
+                            "stretch at 100 N/m)")
     hang: bool = param(
         False, why="after detection the load's roll and pitch are free to hang (only damped), "
                   "its position and yaw tracked. Off by default: with the paper layout and "
