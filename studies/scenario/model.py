@@ -302,14 +302,14 @@ class FailureResponseSection(Section):
         False, why="elastic ropes: after detection each survivor's rope length of (16) is "
                    "trimmed by the integral of its tension error (allocated minus measured "
                    "size, in metres of stretch), so that a carrier flying off its reference "
-                   "along its rope still pulls what it was asked. Off by default until it is "
-                   "checked beyond the paper layout (there: 14 of 30 elastic runs recovered "
-                   "over seeds 0-2 with it, 9 without)")
+                   "along its rope still pulls what it was asked. Off by default: on the "
+                   "elastic paper layout it recovered 14 of 30 runs over seeds 0-2 against "
+                   "9, but it raised the elastic rectangle's peaks (median 0.80 -> 0.88 m)")
     trim_time: float = param(
         1.0, above=0.0,
         why="s; not given: the trim's integral time (1 m of stretch error trimmed in 1 s); "
             "on the elastic paper layout 0.75-1 s recovered 7-8 of 12 runs, 0.5 s 0 and "
-            "2 s 2 (the trim then fights the position loops, or lags the cut)")
+            "2 s 2")
     trim_limit: float = param(
         0.5, above=0.0, why="m; not given: the most a rope length is trimmed (50 N of "
                             "stretch at 100 N/m)")
