@@ -10,6 +10,7 @@ such that
     |F_ih| <= tan(carrier_tilt) (carrier_lift + F_iz)  (optional: the carrier cone)
     minimising sum_i |F_i|  (+ tie_break / 2 sum_i |F_i|^2)          (14)-(15)
                 (+ lie_weight / 2 sum_i |F_i - (u_i . F_i) u_i|^2)  (optional: the ropes' lie)
+    |F_i - (u_i . F_i) u_i| <= tan(lie_angle) u_i . F_i      (optional: the lie cone)
 
 The optional ``tie_break`` (1/N, default 0: the paper's program verbatim) adds a small
 strictly convex term. It matters because (14) is DEGENERATE for symmetric layouts: with the
@@ -28,6 +29,16 @@ ropes a force is realised by the quad-rotor placing its rope, and turning a rope
 it 1 cm at 100 N/m; the term lets the allocation prefer the sizes. It is convex, changes
 nothing when the ropes already lie along the answer, and only the exact program minimises it
 (the prioritised wrench's stages, ``pinv`` and ``socp:backend=cvxpy`` ignore it).
+
+The optional LIE CONE (``lying`` with ``lie_angle``, rad) is the hard form: each rope's force
+within ``lie_angle`` of the direction its rope lies along now (a convex cone that contains
+``F_i = 0``: a rope may always go slack). Not in the paper: after a cut on elastic ropes a
+survivor's allocated direction wandered 40-110 degrees from its rope (the solver's answer
+for a near-slack rope), a direction its quad-rotor never reached, so the rope pulled nothing
+of what was allocated and the load's wrench went unrealised for seconds. With the cone each
+answer is one the ropes can give within a few samples of flight. ``sqp``, ``socp`` and ``qp``
+keep it (with their rate limits' machinery), and so does the prioritised wrench; ``pinv``
+keeps no cone and ignores it, as it ignores (12).
 
 The problem is data: it
 validates itself on construction, precomputes what every allocator needs, and measures any
@@ -120,6 +131,9 @@ class AllocationProblem:
         any nonzero length, normalised here) for the lie term of the module docstring.
     lie_weight : float
         Weight (1/N, ``>= 0``) of the lie term; 0 (default) or ``lying`` None: no term.
+    lie_angle : None or float
+        Half-angle (rad, in ``(0, pi/2)``) of the lie cone of the module docstring: a hard
+        bound on each rope's angle to ``lying``; ``None`` (default) or ``lying`` None: none.
     """
 
     tie_points: np.ndarray
@@ -136,6 +150,7 @@ class AllocationProblem:
     carrier_lift: float = 0.0
     lying: np.ndarray | None = None
     lie_weight: float = 0.0
+    lie_angle: float | None = None
     # derived on construction
     arms: np.ndarray = field(init=False, repr=False)
     """``R p_i`` ``(n, 3)``: world-frame lever arms of the tie points."""
@@ -203,6 +218,12 @@ class AllocationProblem:
         object.__setattr__(self, "lie_weight", lie_weight)
         if self.lying is not None:
             object.__setattr__(self, "lying", _directions(self.lying, n))
+        if self.lie_angle is not None:
+            angle = _scalar("lie_angle", self.lie_angle)
+            if not 0.0 < angle < 0.5 * math.pi:
+                raise AllocationError("lie_angle", self.lie_angle,
+                                      "must be in (0, pi/2) rad (or None: no lie cone)")
+            object.__setattr__(self, "lie_angle", angle)
 
         arms = pts @ rot.T
         axes = arms - r_o * E3
@@ -378,6 +399,21 @@ class AllocationProblem:
     def has_lie(self) -> bool:
         """Whether the problem has a lie term (``lying`` given and ``lie_weight > 0``)."""
         return self.lying is not None and self.lie_weight > 0.0
+
+    @property
+    def has_lie_cone(self) -> bool:
+        """Whether the problem has a lie cone (``lying`` given and ``lie_angle`` set)."""
+        return self.lying is not None and self.lie_angle is not None
+
+    def lie_miss(self, forces: np.ndarray) -> np.ndarray:
+        """Per-rope distance (N) of ``F_i`` outside the lie cone ``(n,)``; ``<= 0`` inside
+        (zeros without a lie cone): ``cos(a) |F_i - (u_i . F_i) u_i| - sin(a) u_i . F_i``."""
+        forces = self._forces(forces)
+        if not self.has_lie_cone:
+            return np.zeros(self.n)
+        along = np.einsum("ij,ij->i", forces, self.lying)
+        across = np.linalg.norm(forces - along[:, None] * self.lying, axis=1)
+        return math.cos(self.lie_angle) * across - math.sin(self.lie_angle) * along
 
     def lie_blocks(self) -> np.ndarray | None:
         """The lie term's Hessian blocks ``lie_weight (I - u_i u_i^T)`` ``(n, 3, 3)`` (the

@@ -218,7 +218,8 @@ class QPAllocator(Allocator):
                       problem.mask, self._weights(problem.n))
 
     def _solve(self, problem: AllocationProblem) -> Outcome:
-        if self.rates.applies(self._previous, problem.n) or problem.has_lie:
+        if self.rates.applies(self._previous, problem.n) or problem.has_lie \
+                or problem.has_lie_cone:
             from .qp_rates import solve_with_rates  # allocation.rates, or the ropes' lie
 
             return solve_with_rates(self, problem)

@@ -24,7 +24,7 @@ from .base import Outcome
 from .problem import AllocationProblem
 from .qp_data import QPSOLVERS_PREFIX
 from .qp_qpsolvers import solve_ropes
-from .qp_rates import polyhedral_rows, rate_rows
+from .qp_rates import lie_rows, polyhedral_rows, rate_rows
 from .result import AllocationStatus
 from .sqp_layout import equality_blocks
 
@@ -67,6 +67,8 @@ def qp_least_residual(allocator: QPAllocator, problem: AllocationProblem,
     if allocator.rates.applies(allocator.previous, n):
         g_rate, h_rate = rate_rows(allocator.rates, allocator.previous, problem.mask,
                                    settings.faces, scale)
+    g_lie, h_lie = lie_rows(problem, settings.faces)  # the lie cone: hard, kept here too
+    g_rate, h_rate = np.vstack([g_rate, g_lie]), np.concatenate([h_rate, h_lie])
     weights = np.repeat(data.weights[act], 3)
     hessian, linear = a_r.T @ a_r + REGULARISATION * np.diag(weights), -a_r.T @ r
     qp = qpsolvers.Problem(P=hessian, q=linear, G=np.vstack([g_cone, g_rate]),

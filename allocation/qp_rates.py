@@ -9,7 +9,9 @@ cone of half-angle ``max_turn`` around ``e_i = P_i / |P_i|`` (``cones.polyhedral
 Both are INNER approximations, like the qp's own cone and cap. The samples with rate limits
 go through qpsolvers with the allocator's solver; the others keep the in-place backends.
 So do the samples whose problem has a lie term (``AllocationProblem.lie_blocks``: its
-``B_i`` blocks join the Hessian; with or without rate limits).
+``B_i`` blocks join the Hessian; with or without rate limits) or a lie cone (``lie_rows``:
+the same polyhedral cone as the turn bound's, around each rope's ``lying`` direction with
+half-angle ``lie_angle``).
 """
 
 from __future__ import annotations
@@ -79,6 +81,22 @@ def rate_rows(rates: RateLimits, previous: np.ndarray, mask: np.ndarray, faces: 
     return np.vstack(g_rows), np.concatenate(h_vals)
 
 
+def lie_rows(problem: AllocationProblem, faces: int) -> tuple[np.ndarray, np.ndarray]:
+    """``G y <= 0`` of the problem's lie cone on the ropes in service: ``faces`` planes per
+    rope inside the circular cone of half-angle ``lie_angle`` around its ``lying`` direction
+    (``(0, 3k)`` without a lie cone)."""
+    act = np.flatnonzero(problem.mask)
+    k = act.size
+    if not problem.has_lie_cone or k == 0:
+        return np.zeros((0, 3 * k)), np.zeros(0)
+    cones = InscribedCones(axes=problem.lying[act], half_angles=np.full(k, problem.lie_angle))
+    normals = polyhedral_faces(cones, faces)  # (k, faces, 3): N . F >= 0
+    g_rows = np.zeros((k * faces, 3 * k))
+    for pos in range(k):
+        g_rows[pos * faces:(pos + 1) * faces, 3 * pos:3 * pos + 3] = -normals[pos]
+    return g_rows, np.zeros(k * faces)
+
+
 def solve_with_rates(allocator: QPAllocator, problem: AllocationProblem) -> Outcome:
     """The qp program of ``problem`` with the allocator's rate limits against its previous
     answer (when it has one) and the problem's lie term (when it has one), by qpsolvers with
@@ -99,6 +117,8 @@ def solve_with_rates(allocator: QPAllocator, problem: AllocationProblem) -> Outc
     else:
         g_rate, h_rate = np.zeros((0, 3 * k)), np.zeros(0)
         hessian, linear = np.diag(2.0 * weights), np.zeros(3 * k)
+    g_lie, h_lie = lie_rows(problem, settings.faces)
+    g_rate, h_rate = np.vstack([g_rate, g_lie]), np.concatenate([h_rate, h_lie])
     lie = problem.lie_blocks()
     if lie is not None:
         for pos, j in enumerate(act):
@@ -109,7 +129,8 @@ def solve_with_rates(allocator: QPAllocator, problem: AllocationProblem) -> Outc
                            b=problem.wrench / scale)
     start = None if previous is None or previous.shape != (n, 3) else \
         (previous[act] / scale).ravel()
-    what = "rate-limited qp" if rates.applies(previous, n) else "qp with the ropes' lie"
+    what = ("rate-limited qp" if rates.applies(previous, n) else
+            "qp in the lie cone" if problem.has_lie_cone else "qp with the ropes' lie")
     outcome = solve_ropes(qp, settings, act, n, scale, start, what)
     if outcome.forces is None:
         return outcome

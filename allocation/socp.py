@@ -31,12 +31,12 @@ from .base import Allocator, Outcome
 from .cones import InscribedCones, inscribed_cones
 from .errors import AllocationError
 from .problem import AllocationProblem
-from .rates import rate_options
+from .rates import NO_RATES, rate_options
 from .result import Allocation, AllocationStatus, record
 from .socp_clarabel import BackendAnswer, ClarabelBackend
 from .socp_data import ConeRows, Linearization, inscribed_problem_rows, sample_data
 from .socp_penalty import PassAnswer, PenaltySettings, penalty_passes
-from .socp_rates import solve_with_rates
+from .socp_rates import lie_blocks, solve_with_rates
 from .statuses import CLARABEL_STATUS
 
 CONES = ("inscribed", "linearized")
@@ -295,18 +295,21 @@ class SOCPAllocator(Allocator):
         the program has no slacks, and its infeasibility proves nothing about (12)."""
         answer: BackendAnswer
         rated = self.rates.applies(self._previous, problem.n)
-        if rated:  # (the ropes' lie, when the problem has one, is in both programs)
-            answer = solve_with_rates(sample_data(problem, rows), self.rates, self._previous,
+        coned = problem.has_lie_cone
+        if rated or coned:  # (the ropes' lie, when the problem has one, is in both programs)
+            rates, previous = ((self.rates, self._previous) if rated
+                               else (NO_RATES, np.zeros((problem.n, 3))))
+            answer = solve_with_rates(sample_data(problem, rows), rates, previous,
                                       problem.mask, self.config.tolerance,
-                                      self.config.max_iterations)
+                                      self.config.max_iterations, lie_blocks(problem))
         else:
             answer = self._backend_solve(problem, rows, penalty)
         status = STATUS_MAP.get(answer.status.split(" ")[0], AllocationStatus.FAILED)
         text = (f"{what}, {self.config.backend}/Clarabel {answer.status} after "
                 f"{answer.iterations} iterations")
-        if rated and penalty is not None and status is AllocationStatus.INFEASIBLE:
-            status = AllocationStatus.FAILED  # the rate bounds, not (10)-(13) alone
-            text += " (rate-limited, without slacks)"
+        if (rated or coned) and penalty is not None and status is AllocationStatus.INFEASIBLE:
+            status = AllocationStatus.FAILED  # the rate bounds or lie cone, not (10)-(13)
+            text += " (rate-limited or in the lie cone, without slacks)"
         if answer.retried_after is not None:
             text += f" (retried with iterative refinement after {answer.retried_after})"
         forces = answer.forces

@@ -14,7 +14,7 @@ from .cones import inscribed_cones
 from .priority_clarabel import least_residual
 from .problem import AllocationProblem
 from .socp_data import inscribed_rows, linearization, tangent_rows
-from .socp_rates import rate_blocks
+from .socp_rates import lie_blocks, rate_blocks
 
 if TYPE_CHECKING:
     from .socp import SOCPAllocator
@@ -32,11 +32,15 @@ def socp_least_residual(allocator: SOCPAllocator, problem: AllocationProblem,
         lin = linearization(problem, allocator.previous, lambda: cones, opts.slack_force)
         attempts.insert(0, ("linearized cone", tangent_rows(problem, lin)))
     extra = None
+    lie = lie_blocks(problem)  # the lie cone: hard, kept here too
     if allocator.rates.applies(allocator.previous, problem.n):
         previous = allocator.previous
 
         def extra(scale: float) -> list:
-            return rate_blocks(allocator.rates, previous, problem.mask, scale)
+            return rate_blocks(allocator.rates, previous, problem.mask, scale) + lie
+    elif lie:
+        def extra(scale: float) -> list:
+            return lie
 
     messages, iterations = [], 0
     for what, rows in attempts:

@@ -5,7 +5,9 @@ plus, as second-order cones on the scaled forces ``y = F / scale``,
     |(b1_i . y_i, b2_i . y_i)| <= tan(max_turn) e_i . y_i         (turn bound, SOC(3))
     + (rate_weight scale / 2) |y_i - P_i / scale|^2              (in the objective)
 
-with ``e_i = P_i / |P_i|`` and ``(e, b1, b2)`` orthonormal (``rates.turn_frames``). Built
+with ``e_i = P_i / |P_i|`` and ``(e, b1, b2)`` orthonormal (``rates.turn_frames``); the
+problem's lie cone (``AllocationProblem.lie_angle``) is the same cone around each rope's
+``lying`` direction (``lie_blocks``), and a sample that has one comes here too. Built
 fresh each call with Clarabel's own API (the rows depend on the previous answer); the
 tuned in-place backends serve the samples without rate limits.
 """
@@ -19,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .carrier import carrier_blocks
+from .problem import AllocationProblem
 from .rates import RateLimits, turn_frames
 from .socp_clarabel import BackendAnswer, solver_settings
 from .socp_data import SampleData
@@ -51,9 +54,30 @@ def rate_blocks(rates: RateLimits, previous: np.ndarray, mask: np.ndarray,
     return blocks
 
 
+def lie_blocks(problem: AllocationProblem) -> list[tuple[np.ndarray, np.ndarray, object]]:
+    """Clarabel blocks of the problem's lie cone over the scaled forces ``(3k,)`` of the ropes
+    in service (the cone has its apex at 0: any scale); ``[]`` without one."""
+    act = np.flatnonzero(problem.mask)
+    k = act.size
+    if not problem.has_lie_cone or k == 0:
+        return []
+    frames = turn_frames(problem.lying[act])
+    tan = math.tan(problem.lie_angle)
+    blocks: list[tuple[np.ndarray, np.ndarray, object]] = []
+    for pos in range(k):
+        mat = np.zeros((3, 3 * k))
+        mat[0, 3 * pos:3 * pos + 3] = -tan * frames[pos, 0]
+        mat[1:, 3 * pos:3 * pos + 3] = -frames[pos, 1:]
+        blocks.append((mat, np.zeros(3), clarabel.SecondOrderConeT(3)))
+    return blocks
+
+
 def solve_with_rates(data: SampleData, rates: RateLimits, previous: np.ndarray,
-                     mask: np.ndarray, tolerance: float, max_iterations: int) -> BackendAnswer:
-    """The ``socp`` program of ``data`` with ``rates`` against ``previous`` ``(n, 3)``."""
+                     mask: np.ndarray, tolerance: float, max_iterations: int,
+                     lie: list[tuple[np.ndarray, np.ndarray, object]] | None = None
+                     ) -> BackendAnswer:
+    """The ``socp`` program of ``data`` with ``rates`` against ``previous`` ``(n, 3)`` and the
+    lie cone's blocks ``lie`` (``lie_blocks``), when given."""
     n = data.n
     act = np.flatnonzero(mask)
     k = act.size
@@ -84,8 +108,8 @@ def solve_with_rates(data: SampleData, rates: RateLimits, previous: np.ndarray,
         mat = np.zeros((3, nv))
         mat[:, f0 + 3 * pos:f0 + 3 * pos + 3] = -data.rows.gains[j]
         add(mat, data.rows.offsets[j], clarabel.SecondOrderConeT(3))
-    for mat, vec, cone in rate_blocks(rates, previous, mask, data.scale) + carrier_blocks(
-            data.carrier, k):
+    for mat, vec, cone in (rate_blocks(rates, previous, mask, data.scale)
+                           + carrier_blocks(data.carrier, k) + list(lie or [])):
         full = np.zeros((mat.shape[0], nv))
         full[:, f0:] = mat
         add(full, vec, cone)

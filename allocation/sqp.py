@@ -168,17 +168,18 @@ class SQPAllocator(Allocator):
 
     def _sample_rates(self, problem: AllocationProblem) -> SampleRates | None:
         """This sample's extra rows: the rate limits (when they apply) and the problem's
-        carrier cone (when it has one)."""
+        carrier cone and lie cone (when it has them)."""
         slope = problem.carrier_slope
         carrier = None if slope is None else (slope, problem.carrier_lift)
         act = problem.mask
+        lie = (problem.lying[act], problem.lie_angle) if problem.has_lie_cone else None
         if self.rates.applies(self._previous, problem.n):
             return SampleRates(self.rates, self._previous[act],
-                               self.rates.turning(self._previous, act)[act], carrier)
-        if carrier is None:
+                               self.rates.turning(self._previous, act)[act], carrier, lie)
+        if carrier is None and lie is None:
             return None
         k = int(act.sum())
-        return SampleRates(NO_RATES, np.zeros((k, 3)), np.zeros(k, dtype=bool), carrier)
+        return SampleRates(NO_RATES, np.zeros((k, 3)), np.zeros(k, dtype=bool), carrier, lie)
 
     def _workspace_for(self, problem: AllocationProblem) -> _Workspace:
         rates = self._sample_rates(problem)

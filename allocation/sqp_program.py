@@ -279,10 +279,13 @@ class SampleRates:
     ropes that were slack get the vacuous value 1 and a zero gradient), and the problem's
     carrier cone (``k`` rows when ``carrier = (tan(carrier_tilt), carrier_lift)`` is given:
     ``(tan^2 (lift + F_z)^2 - |F_h|^2) / s``; with (13) and ``lift >= 0`` only its upper
-    nappe is reachable, so the row is the convex cone of ``AllocationProblem``)."""
+    nappe is reachable, so the row is the convex cone of ``AllocationProblem``), and the
+    problem's lie cone (``2k`` rows when ``lie = (u (k, 3), lie_angle)`` is given: the turn
+    bound's rows around the ropes' ``lying`` directions)."""
 
     def __init__(self, limits: RateLimits, previous: np.ndarray, turning: np.ndarray,
-                 carrier: tuple[float, float] | None = None):
+                 carrier: tuple[float, float] | None = None,
+                 lie: tuple[np.ndarray, float] | None = None):
         self.weight = limits.rate_weight
         self.previous = previous
         self.change = limits.max_change
@@ -294,8 +297,9 @@ class SampleRates:
         self.cos2 = 0.0 if self.turn is None else float(np.cos(self.turn) ** 2)
         k = previous.shape[0]
         self.carrier = carrier
+        self.lie = None if lie is None else (lie[0], float(np.cos(lie[1]) ** 2), lie[1])
         self.rows = ((k if self.change is not None else 0) + (2 * k if self.turn is not None else 0)
-                     + (k if carrier is not None else 0))
+                     + (k if carrier is not None else 0) + (2 * k if lie is not None else 0))
 
     def values(self, forces: np.ndarray, sq: np.ndarray, weight: np.ndarray) -> np.ndarray:
         out = []
@@ -311,6 +315,11 @@ class SampleRates:
             slope, lift = self.carrier
             up = lift + forces[:, 2]
             out.append(weight * (slope * slope * up * up - forces[:, 0] ** 2 - forces[:, 1] ** 2))
+        if self.lie is not None:
+            axis, cos2, _ = self.lie
+            dot = (forces * axis).sum(axis=1)
+            out.append(dot)
+            out.append(weight * (dot * dot - cos2 * sq))
         return np.concatenate(out) if out else np.zeros(0)
 
     def gradients(self, forces: np.ndarray, weight: np.ndarray) -> list[np.ndarray]:
@@ -328,6 +337,11 @@ class SampleRates:
             grad = -2.0 * forces
             grad[:, 2] = 2.0 * slope * slope * (lift + forces[:, 2])
             out.append(weight[:, None] * grad)
+        if self.lie is not None:
+            axis, cos2, _ = self.lie
+            dot = (forces * axis).sum(axis=1)
+            out.append(axis)
+            out.append(weight[:, None] * 2.0 * (dot[:, None] * axis - cos2 * forces))
         return out
 
     def violation(self, forces: np.ndarray) -> float:
@@ -347,6 +361,11 @@ class SampleRates:
             miss = (math.cos(tilt) * np.hypot(forces[:, 0], forces[:, 1])
                     - math.sin(tilt) * (lift + forces[:, 2]))
             worst = max(worst, float(miss.max()))
+        if self.lie is not None:
+            axis, _, angle = self.lie
+            dot = (forces * axis).sum(axis=1)
+            perp = np.linalg.norm(forces - dot[:, None] * axis, axis=1)
+            worst = max(worst, float((np.cos(angle) * perp - np.sin(angle) * dot).max()))
         return worst
 
 

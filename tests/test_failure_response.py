@@ -331,10 +331,11 @@ def test_a_survivors_small_move_at_a_cut_takes_the_time_its_budget_needs():
 def test_the_tension_trim_brings_the_survivors_pull_toward_their_allocation():
     """failure_response.trim on elastic ropes: the runs agree until the detection; after it,
     each survivor's rope length follows the integral of its tension error, and the measured
-    tensions are closer to the allocated sizes than without it."""
+    tensions are closer to the allocated sizes than without it. (Without ``follow``: with the
+    survivors allocated along their ropes the gap is already a few tenths of a newton.)"""
     cut = Scenario.paper().with_values({
         "rope.model": "elastic", "rope.stiffness": 100.0, "allocation.force_limit": "thrust",
-        "simulation.duration": 8.0,
+        "simulation.duration": 8.0, "failure_response.follow": False,
         "failures": [{"agent": 0, "time": 4.0, "detection_delay": 0.0}]})
     runs = {trim: simulate(cut.with_values({"failure_response.trim": trim}), "sqp").timeseries
             for trim in (False, True)}

@@ -104,8 +104,10 @@ class ClosedLoop:
     """The last sample's problem (``AllocationProblem.updated`` of ``_problem`` or
     ``_carried``), which the next sample rewrites in place."""
     _carried: AllocationProblem | None = None
-    """The run's problem with the survivors' carrier cone (``failure_response.carrier``),
-    used once a failure is detected; ``None`` when the part is off."""
+    """The run's problem with the survivors' carrier cone (``failure_response.carrier``)
+    and lie cone (``failure_response.follow``), used once a failure is detected; ``None``
+    when both parts are off."""
+    _follow: bool = False
     _held: np.ndarray | None = None
     _trim: np.ndarray | None = None
     """``(n,)`` m added to each rope length of (16) after detection on elastic ropes, the
@@ -210,6 +212,10 @@ class ClosedLoop:
             self._carried = dataclasses.replace(self._problem,
                                                 carrier_tilt=response.carrier_tilt,
                                                 carrier_lift=q.mass * q.gravity)
+        self._follow = response.uses("follow") and s.rope.model == "elastic" and bool(s.failures)
+        if self._follow:  # the survivors' lie cones (lying: written at each sample)
+            carried = self._problem if self._carried is None else self._carried
+            self._carried = dataclasses.replace(carried, lie_angle=response.follow_angle)
         result = self.solver.solve(self._problem)
         if not result.usable:  # found, or degraded when the scenario asks for a priority
             raise ScenarioError("scenario", s.name, "the first sample's wrench has no "
@@ -401,7 +407,9 @@ class ClosedLoop:
             torque = torque - cross_rows(self.tie_points @ rot.T, pull).sum(axis=0)
         self._asked = (force, torque)
         lying = None
-        if self._lie > 0.0:  # the ropes' lie: from each tie point to its quad-rotor
+        if self._lie > 0.0 or (self._follow and base is self._carried):
+            # the ropes' lie (for the lie term, or the survivors' lie cones): from each tie
+            # point to its quad-rotor
             quads = (self._x_quads if x is self._x else x[12:].reshape(self._n, 12))[:, :3]
             lying = quads - (x[:3] + self.tie_points @ rot.T)
         # the previous sample's problem, rewritten in place (nothing keeps it: see ``Sample``)

@@ -298,6 +298,19 @@ class FailureResponseSection(Section):
             "rectangle 30 N from the start recovered 63 of 72 cuts against 50 with 1 N, and "
             "10 N 47 (at a fixed 1.15 m threshold); from the start it also lagged the intact "
             "maneuver's gusts, so it waits for the detection")
+    follow: bool = param(
+        True, why="elastic ropes: after detection each survivor's allocated force stays within "
+                  "follow_angle of the direction its rope lies along now, from its tie point "
+                  "to its quad-rotor (AllocationProblem.lie_angle: a hard cone in sqp, socp "
+                  "and qp and their prioritised wrench; pinv keeps no cone), so the answer is "
+                  "one the ropes give after a few samples of flight. Without it a near-slack "
+                  "survivor's allocated direction wandered 40-110 degrees from its rope (the "
+                  "paper layout, rope 1 cut), that rope pulled nothing it was allocated, and "
+                  "the load's wrench went unrealised for seconds")
+    follow_angle: float = param(
+        0.1, above=0.0, max=1.5,
+        why="rad; not given: 0.1 rad is 2 m of flight across a 20 m rope, which a survivor "
+            "covers in about a second inside its envelope")
     trim: bool = param(
         False, why="elastic ropes: after detection each survivor's rope length of (16) is "
                    "trimmed by the integral of its tension error (allocated minus measured "
