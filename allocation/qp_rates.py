@@ -99,7 +99,8 @@ def lie_rows(problem: AllocationProblem, faces: int) -> tuple[np.ndarray, np.nda
 
 def solve_with_rates(allocator: QPAllocator, problem: AllocationProblem) -> Outcome:
     """The qp program of ``problem`` with the allocator's rate limits against its previous
-    answer (when it has one) and the problem's lie term (when it has one), by qpsolvers with
+    answer (when it has one) and the problem's lie term and lie cone (when it has them), by
+    qpsolvers with
     the allocator's solver."""
     settings, rates, previous = allocator.settings, allocator.rates, allocator.previous
     data = allocator.data(problem)

@@ -291,8 +291,9 @@ class SOCPAllocator(Allocator):
     def _outcome(self, problem: AllocationProblem, rows: ConeRows, what: str,
                  penalty: float | None = None) -> PassAnswer:
         """Solve once with cone rows ``rows`` (relaxed by slacks weighted ``penalty`` unless
-        ``None``) and read the solver's status. With rate limits (``allocation.socp_rates``)
-        the program has no slacks, and its infeasibility proves nothing about (12)."""
+        ``None``) and read the solver's status. With rate limits or a lie cone
+        (``allocation.socp_rates``) the program has no slacks, and its infeasibility proves
+        nothing about (12)."""
         answer: BackendAnswer
         rated = self.rates.applies(self._previous, problem.n)
         coned = problem.has_lie_cone

@@ -345,7 +345,8 @@ class SampleRates:
         return out
 
     def violation(self, forces: np.ndarray) -> float:
-        """Largest violation, N: change beyond the bound, distance outside the turn cone."""
+        """Largest violation, N: change beyond the bound, distance outside the turn, carrier
+        or lie cone."""
         worst = 0.0
         if self.change is not None:
             worst = max(worst, float((np.linalg.norm(forces - self.previous, axis=1)
