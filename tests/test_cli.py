@@ -190,3 +190,13 @@ def test_examples_load_and_plan():
     assert spec.base.rope.model == "elastic"
     assert spec.parameters == ("wind.amplitude", "rope.stiffness")
     assert len(spec.runs()) == 3 * 3 * len(spec.allocators)
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (ROOT / "examples").glob("failure*.toml")))
+def test_every_failure_example_loads_and_plans_its_runs(name):
+    from studies.failure.spec import FailureSpec
+
+    spec = FailureSpec.from_toml(ROOT / "examples" / name)
+    runs = spec.runs()
+    assert len(runs) == spec.count() > 0
+    assert len({task.run_id for task in runs}) == len(runs)
