@@ -70,15 +70,23 @@ def rate_rows(rates: RateLimits, previous: np.ndarray, mask: np.ndarray, faces: 
     turning = rates.turning(previous, mask)[act]
     if turning.any():
         mags = np.linalg.norm(previous[act][turning], axis=1)
-        cones = InscribedCones(axes=previous[act][turning] / mags[:, None],
-                               half_angles=np.full(int(turning.sum()), rates.max_turn))
-        normals = polyhedral_faces(cones, faces)  # (t, faces, 3): N . F >= 0
-        for row, pos in enumerate(np.flatnonzero(turning)):
-            mat = np.zeros((faces, 3 * k))
-            mat[:, 3 * pos:3 * pos + 3] = -normals[row]
-            g_rows.append(mat)
-            h_vals.append(np.zeros(faces))
+        g_rows.append(_cone_rows(previous[act][turning] / mags[:, None], rates.max_turn,
+                                 np.flatnonzero(turning), k, faces))
+        h_vals.append(np.zeros(g_rows[-1].shape[0]))
     return np.vstack(g_rows), np.concatenate(h_vals)
+
+
+def _cone_rows(axes: np.ndarray, angle: float, positions: np.ndarray, k: int,
+               faces: int) -> np.ndarray:
+    """``G`` ``(t faces, 3k)`` with ``G y <= 0``: ``faces`` planes inside the circular cone of
+    half-angle ``angle`` around each unit axis ``axes`` ``(t, 3)``, on the forces of the ropes
+    at ``positions`` ``(t,)`` among the ``k`` in service."""
+    cones = InscribedCones(axes=axes, half_angles=np.full(len(positions), angle))
+    normals = polyhedral_faces(cones, faces)  # (t, faces, 3): N . F >= 0
+    mat = np.zeros((len(positions) * faces, 3 * k))
+    for row, pos in enumerate(positions):
+        mat[row * faces:(row + 1) * faces, 3 * pos:3 * pos + 3] = -normals[row]
+    return mat
 
 
 def lie_rows(problem: AllocationProblem, faces: int) -> tuple[np.ndarray, np.ndarray]:
@@ -89,12 +97,8 @@ def lie_rows(problem: AllocationProblem, faces: int) -> tuple[np.ndarray, np.nda
     k = act.size
     if not problem.has_lie_cone or k == 0:
         return np.zeros((0, 3 * k)), np.zeros(0)
-    cones = InscribedCones(axes=problem.lying[act], half_angles=np.full(k, problem.lie_angle))
-    normals = polyhedral_faces(cones, faces)  # (k, faces, 3): N . F >= 0
-    g_rows = np.zeros((k * faces, 3 * k))
-    for pos in range(k):
-        g_rows[pos * faces:(pos + 1) * faces, 3 * pos:3 * pos + 3] = -normals[pos]
-    return g_rows, np.zeros(k * faces)
+    return (_cone_rows(problem.lying[act], problem.lie_angle, np.arange(k), k, faces),
+            np.zeros(k * faces))
 
 
 def solve_with_rates(allocator: QPAllocator, problem: AllocationProblem) -> Outcome:

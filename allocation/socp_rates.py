@@ -44,13 +44,22 @@ def rate_blocks(rates: RateLimits, previous: np.ndarray, mask: np.ndarray,
                            clarabel.SecondOrderConeT(4)))
     turning = rates.turning(previous, mask)[act]
     if turning.any():
-        frames = turn_frames(previous[act])
-        tan = math.tan(rates.max_turn)
-        for pos in np.flatnonzero(turning):
-            mat = np.zeros((3, 3 * k))
-            mat[0, 3 * pos:3 * pos + 3] = -tan * frames[pos, 0]
-            mat[1:, 3 * pos:3 * pos + 3] = -frames[pos, 1:]
-            blocks.append((mat, np.zeros(3), clarabel.SecondOrderConeT(3)))
+        blocks += _cone_blocks(turn_frames(previous[act]), rates.max_turn,
+                               np.flatnonzero(turning), k)
+    return blocks
+
+
+def _cone_blocks(frames: np.ndarray, angle: float, positions: np.ndarray, k: int
+                 ) -> list[tuple[np.ndarray, np.ndarray, object]]:
+    """SOC(3) blocks ``|(b1 . y, b2 . y)| <= tan(angle) e . y`` for the ropes at ``positions``
+    among the ``k`` in service, each in its frame ``frames[pos]`` (rows ``e, b1, b2``)."""
+    tan = math.tan(angle)
+    blocks: list[tuple[np.ndarray, np.ndarray, object]] = []
+    for pos in positions:
+        mat = np.zeros((3, 3 * k))
+        mat[0, 3 * pos:3 * pos + 3] = -tan * frames[pos, 0]
+        mat[1:, 3 * pos:3 * pos + 3] = -frames[pos, 1:]
+        blocks.append((mat, np.zeros(3), clarabel.SecondOrderConeT(3)))
     return blocks
 
 
@@ -61,15 +70,7 @@ def lie_blocks(problem: AllocationProblem) -> list[tuple[np.ndarray, np.ndarray,
     k = act.size
     if not problem.has_lie_cone or k == 0:
         return []
-    frames = turn_frames(problem.lying[act])
-    tan = math.tan(problem.lie_angle)
-    blocks: list[tuple[np.ndarray, np.ndarray, object]] = []
-    for pos in range(k):
-        mat = np.zeros((3, 3 * k))
-        mat[0, 3 * pos:3 * pos + 3] = -tan * frames[pos, 0]
-        mat[1:, 3 * pos:3 * pos + 3] = -frames[pos, 1:]
-        blocks.append((mat, np.zeros(3), clarabel.SecondOrderConeT(3)))
-    return blocks
+    return _cone_blocks(turn_frames(problem.lying[act]), problem.lie_angle, np.arange(k), k)
 
 
 def solve_with_rates(data: SampleData, rates: RateLimits, previous: np.ndarray,

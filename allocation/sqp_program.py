@@ -297,7 +297,11 @@ class SampleRates:
         self.cos2 = 0.0 if self.turn is None else float(np.cos(self.turn) ** 2)
         k = previous.shape[0]
         self.carrier = carrier
-        self.lie = None if lie is None else (lie[0], float(np.cos(lie[1]) ** 2), lie[1])
+        # the turn bound and the lie cone as (axis (k, 3), angle, cos^2, on (k,)): one form
+        self.turn_cone = (None if self.turn is None else
+                          (self.axis, self.turn, self.cos2, self.turning))
+        self.lie = (None if lie is None else
+                    (lie[0], lie[1], float(np.cos(lie[1]) ** 2), np.ones(k)))
         self.rows = ((k if self.change is not None else 0) + (2 * k if self.turn is not None else 0)
                      + (k if carrier is not None else 0) + (2 * k if lie is not None else 0))
 
@@ -306,20 +310,14 @@ class SampleRates:
         if self.change is not None:
             step = forces - self.previous
             out.append((0.5 / self.change) * (self.change**2 - (step * step).sum(axis=1)))
-        if self.turn is not None:
-            dot = (forces * self.axis).sum(axis=1)
-            vacuous = 1.0 - self.turning
-            out.append(self.turning * dot + vacuous)
-            out.append(self.turning * weight * (dot * dot - self.cos2 * sq) + vacuous)
+        if self.turn_cone is not None:
+            out += _cone_values(forces, sq, weight, self.turn_cone)
         if self.carrier is not None:
             slope, lift = self.carrier
             up = lift + forces[:, 2]
             out.append(weight * (slope * slope * up * up - forces[:, 0] ** 2 - forces[:, 1] ** 2))
         if self.lie is not None:
-            axis, cos2, _ = self.lie
-            dot = (forces * axis).sum(axis=1)
-            out.append(dot)
-            out.append(weight * (dot * dot - cos2 * sq))
+            out += _cone_values(forces, sq, weight, self.lie)
         return np.concatenate(out) if out else np.zeros(0)
 
     def gradients(self, forces: np.ndarray, weight: np.ndarray) -> list[np.ndarray]:
@@ -327,21 +325,15 @@ class SampleRates:
         out = []
         if self.change is not None:
             out.append(-(forces - self.previous) / self.change)
-        if self.turn is not None:
-            dot = (forces * self.axis).sum(axis=1)
-            out.append(self.turning[:, None] * self.axis)
-            out.append((self.turning * weight)[:, None]
-                       * 2.0 * (dot[:, None] * self.axis - self.cos2 * forces))
+        if self.turn_cone is not None:
+            out += _cone_gradients(forces, weight, self.turn_cone)
         if self.carrier is not None:
             slope, lift = self.carrier
             grad = -2.0 * forces
             grad[:, 2] = 2.0 * slope * slope * (lift + forces[:, 2])
             out.append(weight[:, None] * grad)
         if self.lie is not None:
-            axis, cos2, _ = self.lie
-            dot = (forces * axis).sum(axis=1)
-            out.append(axis)
-            out.append(weight[:, None] * 2.0 * (dot[:, None] * axis - cos2 * forces))
+            out += _cone_gradients(forces, weight, self.lie)
         return out
 
     def violation(self, forces: np.ndarray) -> float:
@@ -351,11 +343,8 @@ class SampleRates:
         if self.change is not None:
             worst = max(worst, float((np.linalg.norm(forces - self.previous, axis=1)
                                       - self.change).max()))
-        if self.turn is not None and self.turning.any():
-            dot = (forces * self.axis).sum(axis=1)
-            perp = np.linalg.norm(forces - dot[:, None] * self.axis, axis=1)
-            miss = np.cos(self.turn) * perp - np.sin(self.turn) * dot
-            worst = max(worst, float((self.turning * miss).max()))
+        if self.turn_cone is not None and self.turning.any():
+            worst = max(worst, _cone_miss(forces, self.turn_cone))
         if self.carrier is not None:
             slope, lift = self.carrier
             tilt = math.atan(slope)
@@ -363,11 +352,34 @@ class SampleRates:
                     - math.sin(tilt) * (lift + forces[:, 2]))
             worst = max(worst, float(miss.max()))
         if self.lie is not None:
-            axis, _, angle = self.lie
-            dot = (forces * axis).sum(axis=1)
-            perp = np.linalg.norm(forces - dot[:, None] * axis, axis=1)
-            worst = max(worst, float((np.cos(angle) * perp - np.sin(angle) * dot).max()))
+            worst = max(worst, _cone_miss(forces, self.lie))
         return worst
+
+
+def _cone_values(forces: np.ndarray, sq: np.ndarray, weight: np.ndarray, cone: tuple
+                 ) -> list[np.ndarray]:
+    """The two rows per rope of a cone ``(axis, angle, cos^2, on)`` of ``SampleRates``:
+    ``e.F >= 0`` and ``w ((e.F)^2 - cos^2 |F|^2) >= 0``; 1 (vacuous) where it is off."""
+    axis, _, cos2, on = cone
+    dot = (forces * axis).sum(axis=1)
+    vacuous = 1.0 - on
+    return [on * dot + vacuous, on * weight * (dot * dot - cos2 * sq) + vacuous]
+
+
+def _cone_gradients(forces: np.ndarray, weight: np.ndarray, cone: tuple) -> list[np.ndarray]:
+    """The gradients ``(k, 3)`` of ``_cone_values``' two rows in the forces."""
+    axis, _, cos2, on = cone
+    dot = (forces * axis).sum(axis=1)
+    return [on[:, None] * axis,
+            (on * weight)[:, None] * 2.0 * (dot[:, None] * axis - cos2 * forces)]
+
+
+def _cone_miss(forces: np.ndarray, cone: tuple) -> float:
+    """The largest distance (N) of a force outside its cone, over the ropes where it is on."""
+    axis, angle, _, on = cone
+    dot = (forces * axis).sum(axis=1)
+    perp = np.linalg.norm(forces - dot[:, None] * axis, axis=1)
+    return float((on * (np.cos(angle) * perp - np.sin(angle) * dot)).max())
 
 
 class PhaseOne:

@@ -30,7 +30,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from saved_runs import figure_arguments, label_of, read_run  # noqa: E402
+from saved_runs import figure_arguments, finish_figure, label_of, read_run  # noqa: E402
 
 
 def needed_tilt(ts: pd.DataFrame, i: int, weight: float) -> np.ndarray:
@@ -73,12 +73,8 @@ def main(argv: list[str] | None = None) -> int:
         ax.set_title(label, fontsize=9)
         ax.legend(fontsize=7, ncol=3, loc="upper left")
     axes[-1, 0].set_xlabel("t (s)")
-    fig.suptitle("tilt a survivor needs to hold its allocated rope force statically, "
-                 "atan2(|F_h|, m_q g + F_z)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(args.out, dpi=110)
-    print(f"wrote {args.out}")
-    return 0
+    return finish_figure(fig, args, "tilt a survivor needs to hold its allocated rope force "
+                         "statically, atan2(|F_h|, m_q g + F_z)")
 
 
 if __name__ == "__main__":

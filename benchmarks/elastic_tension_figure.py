@@ -32,7 +32,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from saved_runs import figure_arguments, label_of, read_run  # noqa: E402
+from saved_runs import figure_arguments, finish_figure, label_of, read_run  # noqa: E402
 
 from studies.scenario import Scenario  # noqa: E402
 
@@ -102,14 +102,8 @@ def main(argv: list[str] | None = None) -> int:
         ax.legend(fontsize=7, ncol=4, loc="upper left")
         twin.legend(fontsize=7, loc="upper right")
         ax.set_xlabel("t (s)")
-    fig.suptitle("elastic ropes: the tension each rope pulls with (solid) against the "
-                 "allocation (dotted); the load's tilt (black)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(args.out, dpi=110)
-    with pd.option_context("display.width", 160):
-        print(pd.DataFrame(rows).round(3).to_string(index=False))
-    print(f"wrote {args.out}")
-    return 0
+    return finish_figure(fig, args, "elastic ropes: the tension each rope pulls with (solid) "
+                         "against the allocation (dotted); the load's tilt (black)", rows)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from saved_runs import figure_arguments, label_of, read_run  # noqa: E402
+from saved_runs import figure_arguments, finish_figure, label_of, read_run  # noqa: E402
 
 from dynamics.rotations import rotation  # noqa: E402
 from studies.scenario import Scenario  # noqa: E402
@@ -86,14 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     top.legend(fontsize=8)
     bottom.set_ylabel("largest survivor angle,\nallocated force to rope (deg)")
     bottom.set_xlabel("t (s)")
-    fig.suptitle("elastic ropes after a cut: the load's error, and how far the allocation "
-                 "points from the ropes", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(args.out, dpi=110)
-    with pd.option_context("display.width", 160):
-        print(pd.DataFrame(rows).round(3).to_string(index=False))
-    print(f"wrote {args.out}")
-    return 0
+    return finish_figure(fig, args, "elastic ropes after a cut: the load's error, and how far "
+                         "the allocation points from the ropes", rows)
 
 
 if __name__ == "__main__":

@@ -30,6 +30,20 @@ def read_run(folder: Path) -> tuple[pd.DataFrame, Scenario]:
     return ts, Scenario.from_dict(tomllib.loads((folder / "scenario.toml").read_text()), "")
 
 
+def finish_figure(fig, args: argparse.Namespace, title: str,
+                  rows: list[dict] | None = None) -> int:
+    """Title ``fig``, write it to ``args.out`` (a PNG), print ``rows`` (a table, when given)
+    and where the figure went; returns the exit code 0."""
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=110)
+    if rows is not None:
+        with pd.option_context("display.width", 160):
+            print(pd.DataFrame(rows).round(3).to_string(index=False))
+    print(f"wrote {args.out}")
+    return 0
+
+
 def label_of(args: argparse.Namespace, k: int) -> str:
     """The label of run ``k``: the one given, else its folder's name."""
     return args.labels[k] if args.labels and k < len(args.labels) else args.runs[k].name
