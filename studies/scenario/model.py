@@ -310,14 +310,17 @@ class FailureResponseSection(Section):
     follow_angle: float = param(
         0.1, above=0.0, max=1.5,
         why="rad; not given: 0.1 rad is 2 m of flight across a 20 m rope, which a survivor "
-            "covers in about a second inside its envelope")
+            "covers in about a second inside its envelope; on the elastic paper layout "
+            "(failure_ablation_elastic.toml) 0.05-0.2 rad recovered 6 of 6 runs, 0.3 rad 3")
     trim: bool = param(
         False, why="elastic ropes: after detection each survivor's rope length of (16) is "
                    "trimmed by the integral of its tension error (allocated minus measured "
                    "size, in metres of stretch), so that a carrier flying off its reference "
-                   "along its rope still pulls what it was asked. Off by default: on the "
-                   "elastic paper layout it recovered 14 of 30 runs over seeds 0-2 against "
-                   "9, but it raised the elastic rectangle's peaks (median 0.80 -> 0.88 m)")
+                   "along its rope still pulls what it was asked. Off by default: with "
+                   "follow it lowers the elastic paper layout's peaks a little (median 0.62 "
+                   "-> 0.58 m, 6 of 6 either way) and raises the elastic rectangle's (max "
+                   "0.95 -> 1.01 m, 72 of 72 either way); without follow it recovered 14 "
+                   "of 30 paper runs against 9 but raised the rectangle's peaks too")
     trim_time: float = param(
         1.0, above=0.0,
         why="s; not given: the trim's integral time (1 m of stretch error trimmed in 1 s); "
