@@ -20,6 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
+from squadlift.compiled import callee
+
 from .cone_kernels import LEAN_FLOOR
 
 AXIS, B1, B2 = slice(0, 3), slice(3, 6), slice(6, 9)
@@ -30,7 +32,7 @@ NO_CAP, PLANE, TENT = 0, 1, 2
 """``cap`` codes of ``cone_rows``."""
 
 
-@njit(cache=True)
+@callee
 def _frame_row(dx, dy, dz, gamma, half_turn_cos, row):
     """Row of ``cone_table`` for the unit axis ``d`` and half-angle ``gamma``: the frame
     ``(b1, b2)`` of ``cones.cone_generators`` (``b1 = d x helper / |.|``, helper ``e3``
@@ -60,7 +62,7 @@ def _frame_row(dx, dy, dz, gamma, half_turn_cos, row):
     row[16] = cos_g
 
 
-@njit(cache=True)
+@callee
 def closed_form_table(axes, norms, radius, half_turn_cos, table):
     """``cone_table`` in closed form; returns the first rope whose cone it cannot build
     (``a_i`` vertical, or no cone of positive width), or -1."""
@@ -91,7 +93,7 @@ def table_rows(cone_axes, half_angles, half_turn_cos, table):
                    half_turn_cos, table[i])
 
 
-@njit(cache=True)
+@callee
 def blocks_from_table(table, cos_mid, sin_mid, cap, bounds, carrier, carrier_bound,
                       blocks, cap_bounds):
     """``QPData.blocks`` ``(n, 3, F + c)`` and ``cap_bounds`` ``(n, c)`` from ``table``.

@@ -18,11 +18,13 @@ import math
 import numpy as np
 from numba import njit
 
+from squadlift.compiled import callee
+
 RADIAL_STRETCH = 30.0
 """Largest extra scale along a taut rope's own direction (see ``RopeProgram.scale_at``)."""
 
 
-@njit(cache=True)
+@callee
 def _zero(mat):
     """``mat[:, :] = 0`` as a loop (a slice assignment compiles numba's shape checks)."""
     for r in range(mat.shape[0]):
@@ -30,7 +32,7 @@ def _zero(mat):
             mat[r, c] = 0.0
 
 
-@njit(cache=True)
+@callee
 def _copy(source, start, target):
     """``target[:, :] = source[start:]`` as a loop."""
     for r in range(target.shape[0]):
@@ -86,7 +88,7 @@ def scaling(x0, eps, keep, matrix, caps, blocks, scale, cone_weight, cone_keep, 
         bound_weight[b] = 0.5 / caps[b]
 
 
-@njit(cache=True)
+@callee
 def unscaled(blocks, y, x):
     """``x = T y`` ``(3k,)``."""
     for i in range(blocks.shape[0]):

@@ -29,11 +29,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from scipy.linalg import solve_continuous_lyapunov
 
 from dynamics.errors import ModelError
 from dynamics.validation import finite_array, non_negative, positive
+from squadlift.compiled import callee
 
 
 @dataclass(frozen=True)
@@ -270,7 +270,7 @@ class AdaptiveElement:
         return arr
 
 
-@njit(cache=True)
+@callee
 def _forward_kernel(q, inv_scale, V, W, alpha, q_bar, z, s_bar, out):
     """(37), (58) for rows of agents: ``q_bar = (1, q / scale)``, ``z = V^T q_bar``,
     ``sigma_bar = (1, sigma(z))``, ``out = W^T sigma_bar`` ``(N, 3)``. ``q`` (N, n1), ``V``
@@ -294,7 +294,7 @@ def _forward_kernel(q, inv_scale, V, W, alpha, q_bar, z, s_bar, out):
             out[a, c] = acc
 
 
-@njit(cache=True)
+@callee
 def _learn_kernel(W, V, q_bar, z, s_bar, e, pb, alpha, leak_w, leak_v, rate_w, rate_v):
     """(38) for rows of agents, in place. ``W`` (N, n2+1, 3), ``V`` (N, n1+1, n2), ``q_bar``
     (N, n1+1), ``z`` (N, 1, n2), ``s_bar`` = sigma_bar (N, n2+1) (overwritten), ``e`` (N, 6),

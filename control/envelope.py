@@ -23,7 +23,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from squadlift.compiled import callee
 
 
 def limit_thrust(thrust: np.ndarray, min_lift: float, tan_tilt: float,
@@ -52,7 +53,7 @@ def limit_thrust(thrust: np.ndarray, min_lift: float, tan_tilt: float,
     return clamped
 
 
-@njit(cache=True)
+@callee
 def _limit_thrust(thrust, min_lift, tan_tilt, max_thrust, clamped):
     """``limit_thrust`` into ``clamped`` ``(n,)`` (which rows changed), ``thrust`` in place."""
     top = max(max_thrust, min_lift)
@@ -109,7 +110,7 @@ def slew_limit(command: np.ndarray, previous: np.ndarray, max_step: float,
     return limited
 
 
-@njit(cache=True)
+@callee
 def _slew_limit(command, previous, max_step, scale, limited):
     """``slew_limit`` with ``max_step`` finite: row ``i`` moves at most ``max_step *
     scale[i]``; the limited rows OR-ed into ``limited`` ``(n,)``, ``command`` in place."""
@@ -158,7 +159,7 @@ def limit_position_error(v_hat: np.ndarray, errors: np.ndarray, kp: np.ndarray,
     return limited
 
 
-@njit(cache=True)
+@callee
 def _limit_position_error(v_hat, errors, kp, max_error, limited):
     """``limit_position_error`` into ``limited`` ``(n,)``, ``v_hat`` in place."""
     for i in range(v_hat.shape[0]):

@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from dynamics.rotations import GIMBAL_TOLERANCE
+from squadlift.compiled import callee
 
 from .adaptive import _forward_kernel, _learn_kernel
 from .command import _filter_step
@@ -21,7 +22,7 @@ from .envelope import _limit_position_error, _limit_thrust, _slew_limit
 _TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True)
+@callee
 def _trigonometry(eta, yaw, trig):
     """``trig`` ``(2, n, 3)`` = cos, sin of ``(phi, theta, psi_r)`` per quad-rotor; False when
     a pitch is within ``GIMBAL_TOLERANCE`` of +-pi/2 (the Euler-angle model is singular)."""
@@ -34,7 +35,7 @@ def _trigonometry(eta, yaw, trig):
     return ok
 
 
-@njit(cache=True)
+@callee
 def _pd_errors(ref, value, ref_rate, rate, ref_acceleration, kp, kd, period, errors, inputs,
                v_hat):
     """Errors (24) ``e = (ref - value, ref_rate - rate)`` into ``errors`` ``(n, 6)`` (wrapped
@@ -58,7 +59,7 @@ def _pd_errors(ref, value, ref_rate, rate, ref_acceleration, kp, kd, period, err
             inputs[i, 3 + c] = rate[i, c]
 
 
-@njit(cache=True)
+@callee
 def _attitude_command(thrust_vec, yaw, trig, held, command, thrust):
     """NOTES 4 (replacing the garbled (29)): ``R(phi_o, theta_o, psi_r) u e3 = Phi`` gives the
     command ``(phi_o, theta_o, psi_r)`` into ``command`` ``(n, 3)`` (the yaw unwrapped next to
@@ -76,7 +77,7 @@ def _attitude_command(thrust_vec, yaw, trig, held, command, thrust):
         command[i, 2] = np.remainder(yaw[i] - h + math.pi, _TWO_PI) + (h - math.pi)
 
 
-@njit(cache=True)
+@callee
 def _body_torque(trig, eta_dot, v, inertia, torque):
     """(32) with NOTES 1-2: ``tau_b = W^-T (J_eta v + C) = J (W v + W_dot eta_dot) + omega x J
     omega`` into ``torque`` ``(n, 3)`` for Euler accelerations ``v`` ``(n, 3)``, with ``omega
@@ -109,7 +110,7 @@ def _body_torque(trig, eta_dot, v, inertia, torque):
             + (o0 * j1 - o1 * j0)
 
 
-@njit(cache=True)
+@callee
 def _mix(thrust, torque, mix_t, top, thrust_share, speeds, saturated, scale):
     """The mixer (22) ``w^2 = [u, tau] @ M^T`` into ``speeds`` ``(n, 4)``, with the rotors
     outside ``[0, w_max^2]`` flagged in ``saturated`` ``(n, 4)``.
@@ -232,7 +233,7 @@ def work_space(n: int, n1: int, hidden: tuple[int, int]
     return work, layout, views
 
 
-@njit(cache=True)
+@callee
 def _view(work, row):
     """The block of ``work`` at layout row ``row`` as a 3-D view ``(d0, d1, d2)`` (index it
     with ``[0]`` or ``[0, 0]`` for the blocks of fewer dimensions): one compiled reshape for
@@ -240,7 +241,7 @@ def _view(work, row):
     return work[row[0]:row[0] + row[1] * row[2] * row[3]].reshape((row[1], row[2], row[3]))
 
 
-@njit(cache=True)
+@callee
 def _channel_output(enabled, q, inv_scale, V, W, alpha, q_bar, z, s_bar, v_hat, out):
     """``v = v_hat - v_a`` (26), (31) into ``out`` ``(n, 3)``, with the adaptive element's
     output ``v_a`` (37) (zero when the channel is disabled) into ``v_hat``'s place."""

@@ -32,6 +32,8 @@ import math
 
 from numba import njit
 
+from squadlift.compiled import callee
+
 from .ropes import TINY_LENGTH
 from .rotations import GIMBAL_TOLERANCE
 
@@ -93,7 +95,7 @@ def hold(rotor_speeds_sq, rope_forces, intact, motor, elastic, rope_params, unmi
                 held[BASE + r, i + 1] -= f
 
 
-@njit(cache=True)
+@callee
 def derivative(x, wind_x, wind_y, wind_z, elastic, held, held_forces, rope_params, tie,
                body_params, inertias, rope, out):
     """``dx/dt`` into ``out`` ``(12 (n + 1),)`` at state ``x`` with the held input (``hold``)

@@ -5,11 +5,12 @@
 ``squadlift.validation`` the input checks that raise it (finite arrays and numbers, > 0,
                          >= 0, inertias, boolean masks), each with the caller's error class
 ``squadlift.geometry``   ``cross_rows``, the row-wise cross product
+``squadlift.compiled``   ``callee``: numba's ``njit`` for a kernel that compiled kernels call
 ======================== ==================================================================
 
 Each package raises its own subclass of ``FieldError`` (``allocation.AllocationError``,
 ``dynamics.errors.ModelError``, ``studies.errors.ScenarioError``), so ``except FieldError``
 catches bad input anywhere and ``except AllocationError`` only the allocator's. Depends on
-numpy only, so that ``allocation``, ``dynamics``, ``control`` and ``studies`` can all import
-it without a cycle.
+numpy and numba only, so that ``allocation``, ``dynamics``, ``control`` and ``studies`` can all
+import it without a cycle.
 """

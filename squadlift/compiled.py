@@ -1,0 +1,52 @@
+"""``callee``: numba's ``njit`` for a kernel that other compiled kernels call.
+
+A plain ``njit`` dispatcher compiles, for every kernel, the entry point that lets Python call
+it (the arguments' unboxing, optimised and turned into machine code like the kernel itself),
+even for a kernel that only compiled callers use: they call the native function and inline
+it. ``callee`` compiles the kernel without that entry point, and without caching it on disk
+(its compiled callers are cached, with it inlined). A call from Python still works: it goes
+to a twin of the same function, compiled (and cached) with the entry point at its first such
+call, so the kernel stays one implementation that both compiled code and Python call.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from numba import config, njit
+from numba.core.registry import CPUDispatcher
+
+
+class _Callee(CPUDispatcher):
+    """A dispatcher compiled without a Python entry point (numba's own ``no_cpython_wrapper``
+    and ``no_cfunc_wrapper`` options, those of its ``overload`` implementations), whose calls
+    from Python go to an ordinary cached ``njit`` twin of the same function."""
+
+    _python: CPUDispatcher | None = None
+
+    def __call__(self, *args, **kwargs):
+        if self._python is None:
+            self._python = njit(cache=True)(self.py_func)
+        return self._python(*args, **kwargs)
+
+
+def callee(func: Callable) -> Callable:
+    """Compile ``func`` for compiled callers (see the module docstring).
+
+    Parameters
+    ----------
+    func : callable
+        A function numba compiles in nopython mode.
+
+    Returns
+    -------
+    callable
+        Its dispatcher, or ``func`` itself when ``NUMBA_DISABLE_JIT`` is set.
+    """
+    if config.DISABLE_JIT:
+        return func
+    return _Callee(func, targetoptions={"nopython": True, "no_cpython_wrapper": True,
+                                        "no_cfunc_wrapper": True})
+
+
+__all__ = ["callee"]
