@@ -111,6 +111,15 @@ def _body_torque(trig, eta_dot, v, inertia, torque):
 
 
 @callee
+def _share(torque, mix_t, i, r, phase):
+    """Rotor ``r``'s share of quad-rotor ``i``'s roll-pitch torque (``phase`` 0) or yaw
+    torque (1) in the mixer (22) (computed where it is used: no scratch array)."""
+    if phase == 0:
+        return torque[i, 0] * mix_t[1, r] + torque[i, 1] * mix_t[2, r]
+    return torque[i, 2] * mix_t[3, r]
+
+
+@callee
 def _mix(thrust, torque, mix_t, top, thrust_share, speeds, saturated, scale):
     """The mixer (22) ``w^2 = [u, tau] @ M^T`` into ``speeds`` ``(n, 4)``, with the rotors
     outside ``[0, w_max^2]`` flagged in ``saturated`` ``(n, 4)``.
@@ -135,32 +144,28 @@ def _mix(thrust, torque, mix_t, top, thrust_share, speeds, saturated, scale):
         scale[i, 0] = scale[i, 1] = scale[i, 2] = 1.0
     if not anything:
         return
-    share = np.empty(4)
     for i in range(n):
         base = min(max(thrust[i] * thrust_share, 0.0), top)
         for r in range(4):
             speeds[i, r] = base
         for phase in range(2):
-            for r in range(4):
-                if phase == 0:
-                    share[r] = torque[i, 0] * mix_t[1, r] + torque[i, 1] * mix_t[2, r]
-                else:
-                    share[r] = torque[i, 2] * mix_t[3, r]
             # room of each rotor along its share: up to the top if the share raises it, down
             # to zero if it lowers it; a zero share leaves it free
             fit = 1.0
             for r in range(4):
-                if share[r] > 0.0:
-                    room = (top - speeds[i, r]) / share[r]
-                elif share[r] < 0.0:
-                    room = speeds[i, r] / -share[r]
+                share = _share(torque, mix_t, i, r, phase)
+                if share > 0.0:
+                    room = (top - speeds[i, r]) / share
+                elif share < 0.0:
+                    room = speeds[i, r] / -share
                 else:
                     continue
                 if room < fit:
                     fit = room
             fit = max(fit, 0.0)
             for r in range(4):  # rounding stays in
-                speeds[i, r] = min(max(speeds[i, r] + fit * share[r], 0.0), top)
+                share = _share(torque, mix_t, i, r, phase)
+                speeds[i, r] = min(max(speeds[i, r] + fit * share, 0.0), top)
             if phase == 0:
                 scale[i, 0] = scale[i, 1] = fit
             else:
@@ -339,15 +344,15 @@ def _control(quads, refs, force, yaw, filter_value, filter_rate, work, layout, e
     # -- adaptation (38): one Euler step of each channel's weights --------------------------
     if params[XI_ON] > 0.0:
         learning = e_xi
-        if engaged and clamped.any():
+        if engaged:
             # anti-windup: a clipped sample's position error says nothing about the model
             # error (the shortfall is the envelope's); with zero errors (38) leaves the
-            # translation weights be
-            learning = e_xi.copy()
+            # translation weights be. The rows go into the translation inputs' scratch (the
+            # forward pass is done with it): a loop, not numba's ``any`` and ``copy``
+            learning = q[0]
             for i in range(n):
-                if clamped[i]:
-                    for c in range(6):
-                        learning[i, c] = 0.0
+                for c in range(6):
+                    learning[i, c] = 0.0 if clamped[i] else e_xi[i, c]
         _learn_kernel(xi_W, xi_V, xi_q_bar, xi_z, xi_s_bar, learning, xi_pb, xi_rates[0],
                       xi_rates[1], xi_rates[2], xi_rates[3], xi_rates[4])
     if params[ETA_ON] > 0.0:
