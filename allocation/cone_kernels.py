@@ -17,14 +17,14 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from squadlift.compiled import kernel
 
 LEAN_FLOOR = 1e-9
 """Below this horizontal part of a cone's unit axis, the axis counts as vertical: the frame of
 ``allocation.cones.cone_generators`` (and of the qp's faces) then starts from ``e1``."""
 
 
-@njit(cache=True)
+@kernel
 def inscribed_axes(axes, norms, radius, margin, rotation, out_axes, out_gamma):
     """Unit axes ``out_axes`` ``(n, 3)`` and half-angles ``out_gamma`` ``(n,)`` of the
     largest circular cone inside each rope's feasible set, shrunk by ``margin``; ``axes``
@@ -69,7 +69,7 @@ def inscribed_axes(axes, norms, radius, margin, rotation, out_axes, out_gamma):
     return narrowest if worst <= 1e-9 else -1
 
 
-@njit(cache=True)
+@kernel
 def inscribed_gains(cone_axes, half_angles, gains):
     """``G_i`` ``(n, 3, 3)`` of ``|F| cos(gamma) <= d . F``: ``[sin(gamma) d; cos(gamma)
     b1; cos(gamma) b2]`` with ``h`` the unit horizontal part of ``d`` (``e1`` when ``d`` is
@@ -88,7 +88,7 @@ def inscribed_gains(cone_axes, half_angles, gains):
             gains[i, 2, 0], gains[i, 2, 1], gains[i, 2, 2] = cos_g * dz, 0.0, 0.0
 
 
-@njit(cache=True)
+@kernel
 def inscribed_cone_gains(axes, norms, radius, margin, rotation, out_axes, out_gamma, gains):
     """``inscribed_axes`` then ``inscribed_gains`` of its cones into ``gains`` ``(n, 3,
     3)`` (written only when every cone fits); returns ``inscribed_axes``'s answer."""
@@ -98,7 +98,7 @@ def inscribed_cone_gains(axes, norms, radius, margin, rotation, out_axes, out_ga
     return bad
 
 
-@njit(cache=True)
+@kernel
 def tangent_gains(axes, norms, slack, radius, directions, gains):
     """``G_i = [k w_i; a_hat_i; a_hat_i x w_i]`` ``(n, 3, 3)``, ``k = sqrt(c_i) / r``, of the
     tangent cones of (12) along the unit ``directions`` ``w`` ``(n, 3)``; ``axes``
@@ -115,7 +115,7 @@ def tangent_gains(axes, norms, slack, radius, directions, gains):
         gains[i, 2, 2] = ux * wy - uy * wx
 
 
-@njit(cache=True)
+@kernel
 def perpendicular(vectors, axes, norms, perp, size):
     """The parts ``perp`` ``(n, 3)`` of ``vectors`` ``(n, 3)`` perpendicular to each
     ``a_i`` (``axes`` ``(n, 3)``, ``norms`` ``(n,)``) and their sizes ``size`` ``(n,)``."""
@@ -129,7 +129,7 @@ def perpendicular(vectors, axes, norms, perp, size):
         size[i] = math.sqrt(px * px + py * py + pz * pz)
 
 
-@njit(cache=True)
+@kernel
 def tangent_parts(points, axes, norms, slack_force, floor, perp, size, mags, taut,
                   directions):
     """``perpendicular`` of the forces ``points`` ``(n, 3)``, their sizes ``mags`` and
@@ -149,7 +149,7 @@ def tangent_parts(points, axes, norms, slack_force, floor, perp, size, mags, tau
     return every
 
 
-@njit(cache=True)
+@kernel
 def turned_share(axes, norms, mask, forces, directions, slack_force, slack):
     """``sum |F_i| (1 - w_i . w_i') / sum |F_i|`` over the taut ropes in service (``w_i``
     the ``directions``, ``w_i'`` the unit part of ``F_i`` perpendicular to ``a_i``; the sum

@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from squadlift.compiled import kernel
 from squadlift.geometry import cross_rows  # noqa: F401  (re-exported)
 
 _OK, _NOT_FINITE, _NOT_ROTATION, _ILL_POSED = 0, 1, 2, 3
 
 
-@njit(cache=True)
+@kernel
 def _geometry(tie, rot, force, torque, r_o, radius, buf):
     """The checks and derived arrays of ``AllocationProblem.updated``, into ``buf`` ``(15 +
     8 n,)``: ``R`` (9, row by row), ``f``, ``tau`` (so that ``buf[:15 + 6 n]`` is the rows
@@ -65,7 +64,7 @@ def _geometry(tie, rot, force, torque, r_o, radius, buf):
     return _OK
 
 
-@njit(cache=True)
+@kernel
 def equality_rows(arms, mat):
     """``A`` of (10) into ``mat`` ``(6, n, 3)`` for lever arms ``arms`` ``(n, 3)``: rows 0-2
     sum the forces, rows 3-5 sum ``arm x F`` (``[arm]_x`` per rope)."""
@@ -81,7 +80,7 @@ def equality_rows(arms, mat):
         mat[5, i, 0], mat[5, i, 1] = -ay, ax
 
 
-@njit(cache=True)
+@kernel
 def wrench_residual(arms, forces, wrench, out):
     """``(sum F_i - f, sum arm_i x F_i - tau)`` of (10) into ``out`` ``(6,)``."""
     for r in range(6):
@@ -99,7 +98,7 @@ def wrench_residual(arms, forces, wrench, out):
         out[r] -= wrench[r]
 
 
-@njit(cache=True)
+@kernel
 def sphere_misses(axes, norms, radius, forces, out):
     """Per-rope perpendicular miss of (12) into ``out`` ``(n,)``: ``(r/|a|)|F| - |a/|a| x
     F|`` (N; negative when satisfied with room to spare)."""

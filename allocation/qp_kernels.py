@@ -18,9 +18,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from squadlift.compiled import callee
+from squadlift.compiled import callee, kernel
 
 from .cone_kernels import LEAN_FLOOR
 
@@ -84,7 +83,7 @@ def closed_form_table(axes, norms, radius, half_turn_cos, table):
     return -1
 
 
-@njit(cache=True)
+@kernel
 def table_rows(cone_axes, half_angles, half_turn_cos, table):
     """``cone_table`` rows ``(n, TABLE_WIDTH)`` for given unit axes ``(n, 3)`` and
     half-angles ``(n,)``."""
@@ -131,7 +130,7 @@ def blocks_from_table(table, cos_mid, sin_mid, cap, bounds, carrier, carrier_bou
             cap_bounds[i, col - faces + j] = carrier_bound
 
 
-@njit(cache=True)
+@kernel
 def cone_rows(axes, norms, radius, half_turn_cos, cos_mid, sin_mid, cap, bounds, carrier,
               carrier_bound, table, blocks, cap_bounds):
     """``closed_form_table`` then ``blocks_from_table`` in one call; returns -1, or the first rope
@@ -144,7 +143,7 @@ def cone_rows(axes, norms, radius, half_turn_cos, cos_mid, sin_mid, cap, bounds,
     return -1
 
 
-@njit(cache=True)
+@kernel
 def dense_fill(arms, blocks, mask, wrench, cap_bounds, n_faces, infinity, a, lower, upper):
     """Write a sample into ``DenseQP``'s ``a`` ``(6 + n (F + c), 3n)``, ``lower``, ``upper``
     (rows: (10), then each rope's faces and caps); the columns of a rope out of service are
@@ -178,7 +177,7 @@ def dense_fill(arms, blocks, mask, wrench, cap_bounds, n_faces, infinity, a, low
     return full
 
 
-@njit(cache=True)
+@kernel
 def osqp_fill(arms, blocks, mask, wrench, cap_bounds, n_faces, infinity, values, lower,
               upper):
     """Write a sample into OSQP's ``Ax`` ``values`` ``(n, 3, 3 + F + c)`` (per column

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from squadlift.compiled import kernel
 
 
-@njit(cache=True)
+@kernel
 def settle(forces, mask, out):
     """Copy ``forces`` ``(n, 3)`` into ``out`` ``(n, 3)`` with the rows of ropes out of
     service (``mask`` ``(n,)`` false) zeroed; return ``sum_i |F_i|`` (14) of ``out``, or NaN

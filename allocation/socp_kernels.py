@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from squadlift.compiled import kernel
 
 EQUALITY, UP, BOUND, CONE, CARRIER = 0, 1, 2, 3, 4
 """Positions in ``starts`` of the blocks' first entries in triplet order ..."""
@@ -19,7 +19,7 @@ B_UP, B_BOUND, B_CONE, B_CARRIER = 5, 6, 7, 8
 """... and of their first rows in ``b`` (the wrench rows are 0-5); -1 for an absent block."""
 
 
-@njit(cache=True)
+@kernel
 def clarabel_fill(arms, columns, bound_gain, gains, wrench, upward_value, bound_value,
                   offsets, slope, lift, starts, values, order, nzval, b):
     """Write the sample's numbers into ``values`` (triplet order), gather them into
@@ -71,7 +71,7 @@ def clarabel_fill(arms, columns, bound_gain, gains, wrench, upward_value, bound_
             b[b_carrier + 3 * i] = slope * lift
 
 
-@njit(cache=True)
+@kernel
 def scaled_sample(force, wrench, mask, bounds, gains, offsets, out_wrench, columns, upward,
                   bound_gain, bound_value, out_gains, out_offsets):
     """The numbers of ``socp_data.sample_data``; returns the scale (the largest force
@@ -95,7 +95,7 @@ def scaled_sample(force, wrench, mask, bounds, gains, offsets, out_wrench, colum
     return scale
 
 
-@njit(cache=True)
+@kernel
 def sample_fill(force, wrench, mask, bounds, gains, offsets, arms, slope, lift, scratch,
                 scratch_gains, scratch_offsets, starts, values, order, nzval, b):
     """``scaled_sample`` then ``clarabel_fill``: the problem's ``force``, ``wrench``,

@@ -16,9 +16,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from squadlift.compiled import callee
+from squadlift.compiled import callee, kernel
 
 RADIAL_STRETCH = 30.0
 """Largest extra scale along a taut rope's own direction (see ``RopeProgram.scale_at``)."""
@@ -40,7 +39,7 @@ def _copy(source, start, target):
             target[r, c] = source[start + r, c]
 
 
-@njit(cache=True)
+@kernel
 def scaling(x0, eps, keep, matrix, caps, blocks, scale, cone_weight, cone_keep, bound_weight,
             fixed, y0):
     """``RopeProgram.scale_at`` at forces ``x0`` ``(3k,)``: the blocks ``T_i`` and the dense
@@ -97,7 +96,7 @@ def unscaled(blocks, y, x):
                             + blocks[i, r, 2] * y[3 * i + 2])
 
 
-@njit(cache=True)
+@kernel
 def inequalities(x, unit, cone_keep, cone_weight, bounded, bound_weight, caps2, out):
     """The scaled rows (12), bound and (13) at forces ``x`` ``(3k,)`` into ``out``
     (``2k + kb`` entries from 0)."""
@@ -115,7 +114,7 @@ def inequalities(x, unit, cone_keep, cone_weight, bounded, bound_weight, caps2, 
         out[k + b] = bound_weight[b] * (caps2[b] - (fx * fx + fy * fy + fz * fz))
 
 
-@njit(cache=True)
+@kernel
 def inequality_jacobian(x, unit, cone_keep, cone_weight, bounded, bound_weight, blocks, jac,
                         offset):
     """The gradients in ``y`` of the scaled (12) and bound rows into ``jac`` from row
@@ -140,7 +139,7 @@ def inequality_jacobian(x, unit, cone_keep, cone_weight, bounded, bound_weight, 
                                               + blocks[j, c, 2] * gz)
 
 
-@njit(cache=True)
+@kernel
 def smooth_norms(x, eps2):
     """The smoothed (14) ``sum_i sqrt(|F_i|^2 + eps^2)`` of forces ``x`` ``(3k,)``."""
     total = 0.0
@@ -149,7 +148,7 @@ def smooth_norms(x, eps2):
     return total
 
 
-@njit(cache=True)
+@kernel
 def program_value(blocks, y, matrix, wrench, unit, cone_keep, cone_weight, bounded,
                   bound_weight, caps2, eps2, tie_break, x, constraints):
     """``RopeProgram.value`` without rate rows: writes ``x = T y``, the rows of (10) and
@@ -169,7 +168,7 @@ def program_value(blocks, y, matrix, wrench, unit, cone_keep, cone_weight, bound
     return smooth_norms(x, eps2) + 0.5 * tie_break * squares
 
 
-@njit(cache=True)
+@kernel
 def program_gradient(blocks, y, unit, cone_keep, cone_weight, bounded, bound_weight, eps2,
                      tie_break, fixed, meq, x, grad, jac):
     """``RopeProgram.gradient`` without rate rows: writes ``x = T y``, the cost gradient in
@@ -186,7 +185,7 @@ def program_gradient(blocks, y, unit, cone_keep, cone_weight, bounded, bound_wei
                         meq)
 
 
-@njit(cache=True)
+@kernel
 def phase_value(blocks, y, matrix, wrench, unit, cone_keep, cone_weight, bounded,
                 bound_weight, caps2, x, constraints):
     """``PhaseOne.value`` without rate rows: the inequalities into ``constraints`` from row
@@ -203,7 +202,7 @@ def phase_value(blocks, y, matrix, wrench, unit, cone_keep, cone_weight, bounded
     return 0.5 * total
 
 
-@njit(cache=True)
+@kernel
 def phase_gradient(blocks, y, matrix, wrench, unit, cone_keep, cone_weight, bounded,
                    bound_weight, fixed, x, grad, jac):
     """``PhaseOne.gradient`` without rate rows: ``T A^T (A x - w)`` into ``grad`` and the
@@ -229,7 +228,7 @@ def phase_gradient(blocks, y, matrix, wrench, unit, cone_keep, cone_weight, boun
     inequality_jacobian(x, unit, cone_keep, cone_weight, bounded, bound_weight, blocks, jac, 0)
 
 
-@njit(cache=True)
+@kernel
 def residual(matrix, wrench, x):
     """Max abs residual of the rows of (10) ``matrix x - wrench``."""
     worst = 0.0
@@ -241,7 +240,7 @@ def residual(matrix, wrench, x):
     return worst
 
 
-@njit(cache=True)
+@kernel
 def violation(x, unit, ratio, bounded, caps):
     """Largest violation at forces ``x`` ``(3k,)`` of (12) (perpendicular miss, N), (13) and
     the bounds; 0 when all hold."""

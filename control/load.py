@@ -27,12 +27,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from dynamics.errors import GimbalLockError, ModelError
 from dynamics.rigid_body import RigidBody
 from dynamics.rotations import GIMBAL_TOLERANCE
 from dynamics.validation import finite_array
+from squadlift.compiled import kernel
 
 from .trajectory import LoadReference
 
@@ -167,7 +167,7 @@ class LoadController:
         return error
 
 
-@njit(cache=True)
+@kernel
 def _wrench(load, ref, gains, mass, gravity, inertia, out):
     """(6)-(9) for the load state ``load`` ``(12,)`` = ``[xi, eta, xi_dot, eta_dot]``, the
     reference rows ``ref`` ``(6, 3)`` (``LoadReference``'s fields) and the ``gains`` ``(4, 3)``

@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
-from squadlift.compiled import callee
+from squadlift.compiled import callee, kernel
 
 from .command import _filter_step
 
@@ -138,7 +136,7 @@ def _world_references(position, velocity, rotation, c, s, yaw_rate, omega, accel
         refs[2, i, 2] = acceleration[2] + e2 + f2 + y2 + g2
 
 
-@njit(cache=True)
+@kernel
 def _sample(load, rotation, v_position, v_attitude, forces, lengths, tie, slack_force,
             hold_slack, directions, filter_coefficients, filter_value, filter_rate, last,
             rates, local, raw, filtered, refs, points):

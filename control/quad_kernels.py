@@ -10,10 +10,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from dynamics.rotations import GIMBAL_TOLERANCE
-from squadlift.compiled import callee
+from squadlift.compiled import callee, kernel
 
 from .adaptive import _forward_kernel, _learn_kernel
 from .command import _filter_step
@@ -263,7 +262,7 @@ def _channel_output(enabled, q, inv_scale, V, W, alpha, q_bar, z, s_bar, v_hat, 
             v_hat[i, c] = va
 
 
-@njit(cache=True)
+@kernel
 def _control(quads, refs, force, yaw, filter_value, filter_rate, work, layout, envelope_count,
              saturated, clamped):
     """One sample of ``QuadController`` (23)-(32) for ``n`` quad-rotors, into the buffers.

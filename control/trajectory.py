@@ -16,9 +16,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from dynamics.validation import finite_array, finite_scalar, non_negative
+from squadlift.compiled import kernel
 
 _FIELDS = ("position", "velocity", "acceleration", "attitude", "rate", "rate_dot")
 
@@ -97,7 +97,7 @@ class Helix:
         _helix(t, self.radius, self.angular_rate, self.climb_rate, self.start_height, out)
 
 
-@njit(cache=True)
+@kernel
 def _helix(t, rho, om, climb, height, out):
     """The Section 7 helix at ``t`` into ``out`` ``(6, 3)``: P_xi, P_eta and their first two
     exact derivatives (rows as ``LoadReference``'s fields)."""

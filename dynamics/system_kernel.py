@@ -32,7 +32,7 @@ import math
 
 from numba import njit
 
-from squadlift.compiled import callee
+from squadlift.compiled import callee, kernel
 
 from .ropes import TINY_LENGTH
 from .rotations import GIMBAL_TOLERANCE
@@ -286,7 +286,7 @@ def rk4(t, x, dt, substeps, wind_kind, gust, table, elastic, held, held_forces, 
     return OK
 
 
-@njit(cache=True)
+@kernel
 def advance(rotor_speeds_sq, rope_forces, intact, motor, unmix, weight, t, x, dt, substeps,
             wind_kind, gust, table, elastic, held, held_forces, rope_params, tie, body_params,
             inertias, scratch, out):

@@ -1,4 +1,8 @@
-"""``callee``: numba's ``njit`` for a kernel that other compiled kernels call.
+"""numba's ``njit`` as the kernels use it: ``kernel`` for one that Python calls, ``callee`` for
+one that other compiled kernels call.
+
+``kernel`` is ``njit(cache=True)`` without the entry point for C callers (numba's
+``no_cfunc_wrapper``: a ``cfunc``-style address of the kernel, which nothing here takes).
 
 A plain ``njit`` dispatcher compiles, for every kernel, the entry point that lets Python call
 it (the arguments' unboxing, optimised and turned into machine code like the kernel itself),
@@ -26,8 +30,24 @@ class _Callee(CPUDispatcher):
 
     def __call__(self, *args, **kwargs):
         if self._python is None:
-            self._python = njit(cache=True)(self.py_func)
+            self._python = kernel(self.py_func)
         return self._python(*args, **kwargs)
+
+
+def kernel(func: Callable) -> Callable:
+    """Compile ``func`` for Python callers: ``njit(cache=True)`` (see the module docstring).
+
+    Parameters
+    ----------
+    func : callable
+        A function numba compiles in nopython mode.
+
+    Returns
+    -------
+    callable
+        Its dispatcher, or ``func`` itself when ``NUMBA_DISABLE_JIT`` is set.
+    """
+    return njit(cache=True, no_cfunc_wrapper=True)(func)
 
 
 def callee(func: Callable) -> Callable:
@@ -49,4 +69,4 @@ def callee(func: Callable) -> Callable:
                                         "no_cfunc_wrapper": True})
 
 
-__all__ = ["callee"]
+__all__ = ["callee", "kernel"]

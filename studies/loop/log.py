@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from numba import njit
 
 from allocation.violations import batch_violations
 from dynamics.rotations import rotation
+from squadlift.compiled import kernel
 
 AXES = ("x", "y", "z")
 ANGLES = ("phi", "theta", "psi")
@@ -169,7 +169,7 @@ def row_width(n: int, hidden: int) -> int:
     return 26 + 30 * n + 6 * (hidden + 1)
 
 
-@njit(cache=True)
+@kernel
 def _record(k, t, objective, x, load_rows, agent_rows, applied, speeds_sq, saturated, clamped,
             w_xi, w_eta, rows, log_saturated, log_envelope):
     """Row ``k`` of the log from one sample's buffers, in the columns of ``row_fields``: the
