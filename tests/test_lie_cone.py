@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from allocation import AllocationError, AllocationProblem, make_allocator
+from allocation.priority import RESIDUAL_TOLERANCE
 from dynamics.rotations import rotation
 from studies.errors import ScenarioError
 from studies.failure.metrics import failure_metrics
@@ -74,7 +75,7 @@ def test_a_lie_cone_that_does_not_bind_leaves_the_answer_alone(name):
     np.testing.assert_allclose(coned.forces, plain.forces, atol=1e-4)
 
 
-@pytest.mark.parametrize("name", ["sqp", "socp:cone=inscribed", "qp:backend=daqp"])
+@pytest.mark.parametrize("name", ALLOCATORS)
 def test_a_wrench_out_of_the_lie_cones_reach_is_degraded_and_keeps_the_cone(name):
     """Directions held within 0.02 rad of the hover answer's: the ropes' sizes give the
     force, not the torque too (four sizes for six equations)."""
@@ -83,7 +84,9 @@ def test_a_wrench_out_of_the_lie_cones_reach_is_degraded_and_keeps_the_cone(name
     problem = _problem([1.0, 0.0, 29.4], [0.5, 0.8, 0.3], lying=lying, angle=0.02)
     answer = make_allocator(name).solve(problem)
     assert answer.status.value == "degraded", answer.message
-    assert np.abs(answer.residual_force).max() <= 1e-5
+    # "force residual zero" as the prioritised wrench defines it
+    zero = RESIDUAL_TOLERANCE * max(1.0, float(np.abs(problem.wrench).max()))
+    assert np.abs(answer.residual_force).max() <= zero
     assert _angles(answer.forces, lying).max() <= 0.02 + 1e-6
 
 
