@@ -26,7 +26,7 @@ from scipy.linalg import expm
 from dynamics.errors import ModelError
 from dynamics.rotations import E3, cross_rows, world_rate_map
 from dynamics.validation import finite_array, non_negative, positive
-from squadlift.compiled import callee
+from squadlift.compiled import kernel
 
 from .transition import blend, swung, transition_durations
 
@@ -146,7 +146,7 @@ class CommandFilter:
         return arr
 
 
-@callee
+@kernel
 def _filter_step(x, xd, u, a00, a01, a10, a11, b0, b1, inv_dt, value, rate, acceleration):
     """One exact step of the command filter, element by element: ``[x, x']_{k+1} = A_d [x,
     x']_k + B_d u_k`` into ``value``, ``rate``; the mean acceleration ``(x'_{k+1} - x'_k) /

@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import math
 
-from squadlift.compiled import callee, kernel
+from squadlift.compiled import kernel
 
 from .command import _filter_step
 
 
-@callee
+@kernel
 def _load_rates(load, v_attitude, out):
     """The load's world angular velocity ``w = Q eta_dot`` into ``out[0]`` and its commanded
     angular acceleration ``alpha = Q v_eta + Q_dot eta_dot`` into ``out[1]`` (``(2, 3)``),
@@ -44,7 +44,7 @@ def _load_rates(load, v_attitude, out):
     out[1, 2] = (q20 * v0 + 0.0 * v1 + 1.0 * v2) + (d20 * fd + 0.0 * td + 0.0 * pd)
 
 
-@callee
+@kernel
 def _heading_forces(forces, c, s, local):
     """``H^T F_i`` into ``local`` ``(n, 3)``: the forces ``(n, 3)`` in the heading frame
     ``H = Rz(psi)`` with ``c, s = cos psi, sin psi``."""
@@ -55,7 +55,7 @@ def _heading_forces(forces, c, s, local):
         local[i, 2] = f0 * 0.0 + f1 * 0.0 + f2 * 1.0
 
 
-@callee
+@kernel
 def _blend_directions(local, directions, slack_force, hold_slack, out):
     """``d_i = (H^T F_i + s_i d_i_prev) / |...|`` into ``out`` ``(n, 3)`` (``rope_vectors``),
     the previous direction kept where the blend vanishes; ``s_i = slack_force``, or with
@@ -78,7 +78,7 @@ def _blend_directions(local, directions, slack_force, hold_slack, out):
                 directions[i, 2]
 
 
-@callee
+@kernel
 def _world_references(position, velocity, rotation, c, s, yaw_rate, omega, acceleration,
                       yaw_acceleration, alpha, tie, value, rate, accel, raw, refs, points):
     """The world references ``refs`` ``(3, n, 3)`` (value, rate, acceleration; the module

@@ -10,7 +10,9 @@ even for a kernel that only compiled callers use: they call the native function 
 it. ``callee`` compiles the kernel without that entry point, and without caching it on disk
 (its compiled callers are cached, with it inlined). A call from Python still works: it goes
 to a twin of the same function, compiled (and cached) with the entry point at its first such
-call, so the kernel stays one implementation that both compiled code and Python call.
+call, so the kernel stays one implementation that both compiled code and Python call. A run
+that calls a kernel both ways compiles it twice, so a kernel that a run itself calls from
+Python (as a failure transition does the load frame's) is a ``kernel``, not a ``callee``.
 """
 
 from __future__ import annotations
