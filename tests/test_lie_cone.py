@@ -117,8 +117,11 @@ def test_a_bad_lie_angle_is_refused_naming_the_field(value):
 
 @pytest.mark.parametrize("value", [0.0, -0.1, 2.0])
 def test_a_bad_follow_angle_is_refused_naming_the_field(value):
-    with pytest.raises(ScenarioError, match="failure_response.follow_angle"):
+    good = Scenario.paper().with_values({"failure_response.follow_angle": 0.2})
+    assert good.failure_response.follow_angle == 0.2  # the field exists and takes a value
+    with pytest.raises(ScenarioError, match="failure_response.follow_angle") as info:
         Scenario.paper().with_values({"failure_response.follow_angle": value})
+    assert "unknown" not in str(info.value)
 
 
 @pytest.mark.slow
