@@ -37,7 +37,8 @@ class _Callee(CPUDispatcher):
 
 
 def kernel(func: Callable) -> Callable:
-    """Compile ``func`` for Python callers: ``njit(cache=True)`` (see the module docstring).
+    """Compile ``func`` for Python callers: ``njit(cache=True)`` without the C-callable entry
+    point (see the module docstring).
 
     Parameters
     ----------
